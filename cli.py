@@ -1,0 +1,255 @@
+"""zmc-gait command line: parses options and calls library functions, nothing more.
+
+Every library error (:class:`codegen.errors.ZmcGaitError`) becomes one line on
+stderr and its exit code (2 for bad input, 1 for a failed validation).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import click
+
+from codegen import __version__
+from codegen.errors import ZmcGaitError
+
+# ----------------------------------------------------------------------------- plumbing
+
+
+def fail(message: str, code: int = 2) -> None:
+    """Print one line to stderr and exit."""
+    click.echo(f"zmc-gait: error: {message}", err=True)
+    sys.exit(code)
+
+
+class Group(click.Group):
+    """A click group that turns library errors into one line and an exit code."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except ZmcGaitError as exc:
+            fail(str(exc), exc.exit_code)
+        except OSError as exc:
+            where = f" {exc.filename}" if exc.filename else ""
+            fail(f"cannot access{where}: {exc.strerror or exc}")
+
+
+def finite_float(name: str) -> click.ParamType:
+    """A float option that refuses NaN and infinities with a one-line error."""
+
+    class _Finite(click.ParamType):
+        name = "number"
+
+        def convert(self, value, param, ctx):  # noqa: D401
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                self.fail(f"{value!r} is not a number", param, ctx)
+            if not math.isfinite(v):
+                self.fail(f"{value!r} is not a finite number", param, ctx)
+            return v
+
+    return _Finite()
+
+
+FLOAT = finite_float("number")
+
+robot_option = click.option(
+    "--robot", "robot_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="Robot file (TOML). Default: the built-in paper robot (see `zmc-gait robot show`).",
+)
+
+
+def trajectory_options(with_kind: bool = True) -> Callable:
+    """The trajectory options shared by sample, angles, compare, plot, generate and physics."""
+
+    def deco(f: Callable) -> Callable:
+        opts = [
+            click.option("--step", type=FLOAT, default=50.0, show_default=True, help="Step length S, mm."),
+            click.option("--lift", type=FLOAT, default=20.0, show_default=True, help="Foot lift H, mm."),
+            click.option("--period", type=FLOAT, default=1.0, show_default=True, help="Gait cycle T, s."),
+            click.option("--duty", type=FLOAT, default=None,
+                         help="Duty factor (stance fraction) in (0, 1). Default: the gait's (trot 0.5)."),
+            click.option("--backswing", type=FLOAT, default=15.0, show_default=True,
+                         help="Quintic backswing S_b after lift-off, mm."),
+            click.option("--retraction", type=FLOAT, default=15.0, show_default=True,
+                         help="Quintic retraction S_r before touchdown, mm."),
+            click.option("--a1", type=FLOAT, default=0.0, show_default=True,
+                         help="Quintic x acceleration at the end of the backswing, mm/s^2."),
+            click.option("--a2", type=FLOAT, default=0.0, show_default=True,
+                         help="Quintic x acceleration at the end of the forward swing, mm/s^2."),
+            click.option("--b1", type=FLOAT, default=-20.0, show_default=True,
+                         help="Quintic y acceleration at the apex, mm/s^2."),
+        ]
+        if with_kind:
+            opts.insert(0, click.option(
+                "--trajectory", "kind", type=click.Choice(["quintic", "cycloid", "cubic"]),
+                default="quintic", show_default=True, help="Foot trajectory kind."))
+        for o in reversed(opts):
+            f = o(f)
+        return f
+
+    return deco
+
+
+TRAJECTORY_KEYS = ("step", "lift", "period", "duty", "backswing", "retraction", "a1", "a2", "b1")
+
+
+def pop_trajectory_params(kwargs: dict[str, Any], robot: Any, default_duty: float = 0.5):
+    """Remove the trajectory options from ``kwargs`` and build validated TrajectoryParams."""
+    from codegen.trajectory import TrajectoryParams
+
+    values = {k: kwargs.pop(k) for k in TRAJECTORY_KEYS}
+    if values["duty"] is None:
+        values["duty"] = default_duty
+    return TrajectoryParams(h1=robot.leg.h1, **values)
+
+
+def write_output(path: str | None, text: str | bytes) -> None:
+    """Write to a file atomically, or to stdout for ``-``/None."""
+    from codegen.fileio import atomic_write
+
+    if path in (None, "-"):
+        click.echo(text if isinstance(text, str) else text.decode(), nl=False)
+    else:
+        atomic_write(Path(path), text)
+
+
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, prog_name="zmc-gait")
+def main() -> None:
+    """Foot trajectories, leg kinematics, pulse tables and ZMC432 Basic programs for a bionic
+    quadruped, checked hardware-in-the-loop.
+
+    \b
+    Typical session:
+      zmc-gait compare --plot out/compare.png       # quintic vs cycloid vs cubic
+      zmc-gait generate --trajectory quintic -o out/trot.bas
+      zmc-gait hil sim out/trot.bas                 # replay on the simulated ZMC432
+    """
+
+
+# ----------------------------------------------------------------------------- robot
+
+
+@main.group()
+def robot() -> None:
+    """Show or write the robot description (TOML)."""
+
+
+@robot.command("show")
+@robot_option
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True)
+def robot_show(robot_file: Path | None, fmt: str) -> None:
+    """Print the robot in force, with every assumed setting marked."""
+    from codegen import robotfile
+    from codegen.robot import load_robot
+
+    r = load_robot(robot_file)
+    click.echo(robotfile.describe_json(r) if fmt == "json" else robotfile.describe(r), nl=False)
+
+
+@robot.command("init")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--force", is_flag=True, help="Overwrite FILE if it exists.")
+def robot_init(file: Path, force: bool) -> None:
+    """Write the built-in robot as an editable, commented TOML FILE."""
+    from codegen import robotfile
+    from codegen.robot import default_robot
+
+    if file.exists() and not force:
+        fail(f"{file} exists (use --force to overwrite)")
+    write_output(str(file), robotfile.render_toml(default_robot()))
+    click.echo(f"wrote {file}", err=True)
+
+
+# ----------------------------------------------------------------------------- sample / angles
+
+
+@main.command()
+@trajectory_options()
+@click.option("--dt", type=FLOAT, default=0.001, show_default=True, help="Sample period, s.")
+@click.option("--cycles", type=FLOAT, default=1.0, show_default=True, help="Number of gait cycles.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True)
+@click.option("-o", "--output", default="-", show_default=True, help="Output file, or - for stdout.")
+@robot_option
+def sample(kind: str, dt: float, cycles: float, fmt: str, output: str, robot_file: Path | None, **kw: Any) -> None:
+    """Sample one leg's foot trajectory in its leg frame.
+
+    CSV columns: t,x,y,vx,vy,ax,ay (s, mm, mm/s, mm/s^2), full float precision.
+    """
+    from codegen import report, trajectory
+    from codegen.robot import load_robot
+
+    r = load_robot(robot_file)
+    params = pop_trajectory_params(kw, r)
+    tr = trajectory.make(kind, params)
+    s = tr.sample(trajectory.sample_times(params.period, dt, cycles))
+    write_output(output, report.samples_csv(s) if fmt == "csv" else report.samples_json(s))
+
+
+@main.command()
+@trajectory_options()
+@click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
+              show_default=True)
+@click.option("--dt", type=FLOAT, default=0.001, show_default=True, help="Sample period, s.")
+@click.option("--cycles", type=FLOAT, default=1.0, show_default=True, help="Number of gait cycles.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True)
+@click.option("-o", "--output", default="-", show_default=True, help="Output file, or - for stdout.")
+@robot_option
+def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output: str,
+           robot_file: Path | None, **kw: Any) -> None:
+    """Joint and motor angles of all four legs over a gait.
+
+    CSV columns: t,leg,theta1,theta2,motor_hip,motor_knee (s, degrees), one row per leg per sample.
+    motor_hip/motor_knee are crank angles in the leg's own frame, before the motor's direction sign.
+    """
+    from codegen import gait, report, trajectory
+    from codegen.robot import load_robot
+
+    r = load_robot(robot_file)
+    g = gait.get_gait(gait_name)
+    params = pop_trajectory_params(kw, r, g.duty)
+    tr = trajectory.make(kind, params)
+    track = gait.gait_track(r, tr, g, trajectory.sample_times(params.period, dt, cycles))
+    write_output(output, report.angles_csv(track) if fmt == "csv" else report.angles_json(track))
+
+
+# ----------------------------------------------------------------------------- compare / plot
+# (metrics and plots: see codegen.metrics, codegen.plots)
+
+# ----------------------------------------------------------------------------- generate
+# (pulse tables and programs: see codegen.pulses, codegen.render)
+
+# ----------------------------------------------------------------------------- hil
+# (simulated controller and serial link: see hil)
+
+# ----------------------------------------------------------------------------- physics
+# (MuJoCo check: see codegen.physics)
+
+
+def entry() -> None:
+    """Console-script entry point: click usage errors become one line and exit code 2."""
+    try:
+        rv = main.main(standalone_mode=False)
+    except click.exceptions.NoArgsIsHelp as exc:
+        click.echo(exc.ctx.get_help() if exc.ctx else str(exc))
+        sys.exit(0)
+    except click.UsageError as exc:
+        cmd = exc.ctx.command_path if exc.ctx else "zmc-gait"
+        fail(f"{cmd}: {exc.format_message()} (see '{cmd} --help')", 2)
+    except click.exceptions.Abort:
+        click.echo("zmc-gait: interrupted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        fail(exc.format_message(), exc.exit_code)
+    sys.exit(rv if isinstance(rv, int) else 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()

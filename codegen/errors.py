@@ -1,0 +1,31 @@
+"""Errors the library raises; the CLI turns each into one line and an exit code."""
+
+from __future__ import annotations
+
+
+class ZmcGaitError(Exception):
+    """Base of every error zmc-gait reports to a user (exit code 2 unless said otherwise)."""
+
+    exit_code = 2
+
+
+class ParameterError(ZmcGaitError, ValueError):
+    """A parameter is out of range; the message names it and what is allowed."""
+
+
+class RobotFileError(ZmcGaitError):
+    """A robot file is malformed; the message names the key and the bad value."""
+
+
+class UnreachableError(ZmcGaitError):
+    """A foot target is outside a leg's workspace (or its linkage's range)."""
+
+
+class ViolationError(ZmcGaitError):
+    """A pulse table breaks a limit (rate, acceleration, soft limit, closure, float range)."""
+
+
+class ValidationFailed(ZmcGaitError):
+    """A validation ran and at least one check failed (exit code 1)."""
+
+    exit_code = 1

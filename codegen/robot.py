@@ -1,0 +1,416 @@
+"""The robot description: frozen dataclasses loaded from a TOML robot file.
+
+The built-in default is the paper's robot (math.md §1, §4, §6, §7).  Values the
+paper does not give are *assumed*: they are listed by dotted key in
+``Robot.assumed`` (the robot file's top-level ``assumed = [...]``), shown by
+``zmc-gait robot show`` and written into every generated program's header.
+Remove a key from that list once you have measured the value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Iterator
+
+from .errors import RobotFileError
+
+LEG_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
+JOINTS: tuple[str, ...] = ("hip", "knee")
+
+
+@dataclass(frozen=True)
+class Body:
+    """Rigid body (Table 1 of the paper): mm and kg."""
+
+    length_mm: float = 790.0
+    width_mm: float = 440.0
+    height_mm: float = 418.0
+    mass_kg: float = 37.5
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """Two-link leg: link lengths (mm) and the pinned rest pose (degrees)."""
+
+    thigh_mm: float = 200.0
+    shank_mm: float = 200.0
+    rest_theta1_deg: float = -120.0
+    rest_theta2_deg: float = 60.0
+
+    @property
+    def h1(self) -> float:
+        """Hip height above the foot in the rest pose, mm (200·√3 for the paper's leg)."""
+        t1 = math.radians(self.rest_theta1_deg)
+        t2 = math.radians(self.rest_theta2_deg)
+        return -(self.thigh_mm * math.sin(t1) + self.shank_mm * math.sin(t1 + t2))
+
+    @property
+    def rest_x(self) -> float:
+        """Foot x in the rest pose, mm (0 for the paper's leg)."""
+        t1 = math.radians(self.rest_theta1_deg)
+        t2 = math.radians(self.rest_theta2_deg)
+        return self.thigh_mm * math.cos(t1) + self.shank_mm * math.cos(t1 + t2)
+
+
+@dataclass(frozen=True)
+class Linkage:
+    """Slotted-crank linkage lengths of math.md §4, mm (``c`` is assumed)."""
+
+    a_mm: float = 111.5
+    b_mm: float = 165.0
+    a1_mm: float = 65.0
+    b1_mm: float = 130.0
+    c_mm: float = 65.0
+
+
+@dataclass(frozen=True)
+class Motor:
+    """One pulse motor driving a crank.
+
+    Angles are crank angles in degrees; ``max_accel`` is in pulses/s².
+    """
+
+    leg: str
+    joint: str
+    axis: int
+    direction: int = 1
+    zero_offset_deg: float = 0.0
+    pulses_per_rev: int = 10000
+    gear: float = 10.0
+    max_pulse_hz: float = 500_000.0
+    max_accel: float = 2.0e6
+    soft_min_deg: float = -35.0
+    soft_max_deg: float = 35.0
+
+    @property
+    def name(self) -> str:
+        """``LF.hip`` style name."""
+        return f"{self.leg}.{self.joint}"
+
+    @property
+    def pulses_per_radian(self) -> float:
+        """Pulses per radian of crank rotation (pulses_per_rev · gear / 2π)."""
+        return self.pulses_per_rev * self.gear / (2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One leg: whether its frame is mirrored in x, and its two motors."""
+
+    name: str
+    mirror_x: bool
+    hip: Motor
+    knee: Motor
+
+
+@dataclass(frozen=True)
+class Controller:
+    """ZMC432 settings used by generated programs (mostly assumed, zmc432.md)."""
+
+    servo_period_s: float = 0.001
+    motion_buffer: int = 128
+    atype: int = 1
+    estop_input: int = 0
+    stop_input: int = 1
+    running_output: int = 0
+    table_line_chars: int = 200
+    approach_speed: float = 20_000.0  #: pulses/s for the guarded move to rest
+    approach_accel: float = 200_000.0  #: pulses/s²
+    table_start: int = 0
+    baud: int = 38400
+
+
+@dataclass(frozen=True)
+class Physics:
+    """Settings of the MuJoCo model that the paper does not give (all assumed)."""
+
+    hip_spacing_mm: float = 600.0  #: fore-aft distance between front and hind hips
+    hip_width_mm: float = 440.0  #: lateral distance between left and right hips
+    thigh_mass_kg: float = 1.5
+    shank_mass_kg: float = 0.5
+    foot_radius_mm: float = 15.0
+    kp: float = 800.0  #: position gain, N·m/rad
+    kv: float = 20.0  #: damping, N·m·s/rad
+    torque_limit_nm: float = 120.0
+    friction: float = 0.8
+    timestep_s: float = 0.001
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A whole robot as read from a robot file."""
+
+    name: str = "paper-quadruped"
+    body: Body = field(default_factory=Body)
+    leg: LegGeometry = field(default_factory=LegGeometry)
+    linkage: Linkage = field(default_factory=Linkage)
+    legs: tuple[Leg, ...] = ()
+    controller: Controller = field(default_factory=Controller)
+    physics: Physics = field(default_factory=Physics)
+    assumed: tuple[str, ...] = ()
+
+    def leg_by_name(self, name: str) -> Leg:
+        for leg in self.legs:
+            if leg.name == name:
+                return leg
+        raise RobotFileError(f"leg must be one of {', '.join(LEG_NAMES)}, got {name!r}")
+
+    @property
+    def motors(self) -> tuple[Motor, ...]:
+        """All motors ordered by axis number."""
+        return tuple(sorted((m for leg in self.legs for m in (leg.hip, leg.knee)), key=lambda m: m.axis))
+
+    def assumed_settings(self) -> list[tuple[str, Any]]:
+        """(dotted key, value in force) of every assumed setting, in file order."""
+        return [(key, lookup(self, key)) for key in self.assumed]
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain, JSON-ready dict of the whole robot."""
+        d = asdict(self)
+        d["legs"] = {leg["name"]: leg for leg in d["legs"]}
+        d["leg"]["h1"] = self.leg.h1
+        return d
+
+
+def lookup(robot: Robot, key: str) -> Any:
+    """Value of a dotted key (``linkage.c_mm``, ``legs.RF.hip.direction``, ``motors.gear``)."""
+    parts = key.split(".")
+    if parts[0] == "motors":
+        values = sorted({getattr(m, parts[1]) for m in robot.motors}, key=repr)
+        return values[0] if len(values) == 1 else values
+    obj: Any = robot
+    for part in parts:
+        if isinstance(obj, tuple):
+            obj = robot.leg_by_name(part)
+        else:
+            obj = getattr(obj, part)
+    return obj
+
+
+def _default_legs() -> tuple[Leg, ...]:
+    legs = []
+    for i, name in enumerate(LEG_NAMES):
+        direction = -1 if name.startswith("R") else 1
+        legs.append(
+            Leg(
+                name=name,
+                mirror_x=name.endswith("F"),
+                hip=Motor(name, "hip", 2 * i, direction),
+                knee=Motor(name, "knee", 2 * i + 1, direction),
+            )
+        )
+    return tuple(legs)
+
+
+#: Dotted keys the built-in robot marks as assumed (math.md, zmc432.md).
+DEFAULT_ASSUMED: tuple[str, ...] = (
+    "linkage.c_mm",
+    "legs.LF.mirror_x",
+    "legs.RF.mirror_x",
+    "legs.RF.hip.direction",
+    "legs.RF.knee.direction",
+    "legs.RH.hip.direction",
+    "legs.RH.knee.direction",
+    "motors.axis",
+    "motors.pulses_per_rev",
+    "motors.gear",
+    "motors.max_pulse_hz",
+    "motors.max_accel",
+    "motors.soft_min_deg",
+    "motors.soft_max_deg",
+    "controller.servo_period_s",
+    "controller.motion_buffer",
+    "controller.atype",
+    "controller.estop_input",
+    "controller.stop_input",
+    "controller.running_output",
+    "controller.approach_speed",
+    "controller.approach_accel",
+    "controller.baud",
+    "physics.hip_spacing_mm",
+    "physics.hip_width_mm",
+    "physics.thigh_mass_kg",
+    "physics.shank_mass_kg",
+    "physics.foot_radius_mm",
+    "physics.kp",
+    "physics.kv",
+    "physics.torque_limit_nm",
+)
+
+
+def default_robot() -> Robot:
+    """The paper's robot with every unknown value at its assumed default."""
+    return Robot(legs=_default_legs(), assumed=DEFAULT_ASSUMED)
+
+
+# --------------------------------------------------------------------------- loading
+
+_MOTOR_KEYS = {f.name for f in fields(Motor)} - {"leg", "joint"}
+_SECTIONS = {"body": Body, "leg": LegGeometry, "linkage": Linkage, "controller": Controller, "physics": Physics}
+_POSITIVE = {
+    "length_mm", "width_mm", "height_mm", "mass_kg", "thigh_mm", "shank_mm", "a_mm", "b_mm",
+    "a1_mm", "b1_mm", "c_mm", "pulses_per_rev", "gear", "max_pulse_hz", "max_accel",
+    "servo_period_s", "motion_buffer", "table_line_chars", "approach_speed", "approach_accel",
+    "baud", "hip_spacing_mm", "hip_width_mm", "thigh_mass_kg", "shank_mass_kg", "foot_radius_mm",
+    "kp", "torque_limit_nm", "timestep_s",
+}
+_NON_NEGATIVE = {"estop_input", "stop_input", "running_output", "table_start", "kv", "friction", "axis", "atype"}
+
+
+def _check_value(key: str, name: str, value: Any, expected: Any) -> Any:
+    """Type- and range-check one value against the dataclass default's type."""
+    if isinstance(expected, bool):
+        if not isinstance(value, bool):
+            raise RobotFileError(f"{key} must be true or false, got {value!r}")
+        return value
+    if isinstance(expected, int) and not isinstance(expected, bool):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise RobotFileError(f"{key} must be an integer, got {value!r}")
+    elif isinstance(expected, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise RobotFileError(f"{key} must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise RobotFileError(f"{key} must be finite, got {value!r}")
+    elif isinstance(expected, str):
+        if not isinstance(value, str) or not value:
+            raise RobotFileError(f"{key} must be a non-empty string, got {value!r}")
+        return value
+    if name in _POSITIVE and not value > 0:
+        raise RobotFileError(f"{key} must be > 0, got {value!r}")
+    if name in _NON_NEGATIVE and value < 0:
+        raise RobotFileError(f"{key} must be >= 0, got {value!r}")
+    if name == "direction" and value not in (1, -1):
+        raise RobotFileError(f"{key} must be 1 or -1, got {value!r}")
+    return value
+
+
+def _build(cls: type, data: Any, prefix: str, base: Any) -> Any:
+    if not isinstance(data, dict):
+        raise RobotFileError(f"{prefix} must be a table, got {data!r}")
+    allowed = {f.name for f in fields(cls)}
+    changes = {}
+    for name, value in data.items():
+        key = f"{prefix}.{name}"
+        if name not in allowed:
+            raise RobotFileError(f"unknown key {key} (allowed: {', '.join(sorted(allowed))})")
+        changes[name] = _check_value(key, name, value, getattr(base, name))
+    return replace(base, **changes)
+
+
+def robot_from_dict(data: dict[str, Any]) -> Robot:
+    """Build and validate a :class:`Robot` from a parsed robot file."""
+    base = default_robot()
+    allowed = {"name", "assumed", "motors", "legs", *_SECTIONS}
+    for key in data:
+        if key not in allowed:
+            raise RobotFileError(f"unknown key {key} (allowed: {', '.join(sorted(allowed))})")
+    name = _check_value("name", "name", data.get("name", base.name), base.name)
+    sections = {s: _build(cls, data.get(s, {}), s, getattr(base, s)) for s, cls in _SECTIONS.items()}
+
+    motor_defaults = data.get("motors", {})
+    if not isinstance(motor_defaults, dict):
+        raise RobotFileError(f"motors must be a table, got {motor_defaults!r}")
+    for k in motor_defaults:
+        if k not in _MOTOR_KEYS - {"axis", "direction", "zero_offset_deg"}:
+            raise RobotFileError(
+                f"unknown key motors.{k} (allowed: gear, max_accel, max_pulse_hz, pulses_per_rev, soft_max_deg, soft_min_deg)"
+            )
+    legs_data = data.get("legs", {})
+    if not isinstance(legs_data, dict):
+        raise RobotFileError(f"legs must be a table, got {legs_data!r}")
+    for k in legs_data:
+        if k not in LEG_NAMES:
+            raise RobotFileError(f"unknown leg legs.{k} (allowed: {', '.join(LEG_NAMES)})")
+    legs = []
+    for leg in base.legs:
+        ld = legs_data.get(leg.name, {})
+        if not isinstance(ld, dict):
+            raise RobotFileError(f"legs.{leg.name} must be a table, got {ld!r}")
+        for k in ld:
+            if k not in ("mirror_x", *JOINTS):
+                raise RobotFileError(f"unknown key legs.{leg.name}.{k} (allowed: hip, knee, mirror_x)")
+        mirror = _check_value(f"legs.{leg.name}.mirror_x", "mirror_x", ld.get("mirror_x", leg.mirror_x), True)
+        motors = {}
+        for joint in JOINTS:
+            m = getattr(leg, joint)
+            m = _build(Motor, dict(motor_defaults), "motors", m)
+            md = ld.get(joint, {})
+            for k in ("leg", "joint"):
+                if isinstance(md, dict) and k in md:
+                    raise RobotFileError(f"unknown key legs.{leg.name}.{joint}.{k}")
+            motors[joint] = _build(Motor, md, f"legs.{leg.name}.{joint}", m)
+        legs.append(Leg(leg.name, mirror, motors["hip"], motors["knee"]))
+    robot = Robot(
+        name=name, legs=tuple(legs), assumed=_assumed_list(data.get("assumed", base.assumed)), **sections
+    )
+    _validate_robot(robot)
+    return robot
+
+
+def _assumed_list(value: Any) -> tuple[str, ...]:
+    if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+        raise RobotFileError(f"assumed must be a list of dotted keys, got {value!r}")
+    probe = default_robot()
+    for key in value:
+        try:
+            lookup(probe, key)
+        except (AttributeError, RobotFileError, IndexError):
+            raise RobotFileError(f"assumed lists {key!r}, which is not a robot setting") from None
+    return tuple(value)
+
+
+def _validate_robot(robot: Robot) -> None:
+    axes = [m.axis for m in robot.motors]
+    dup = sorted({a for a in axes if axes.count(a) > 1})
+    if dup:
+        raise RobotFileError(f"axis {dup[0]} is used by more than one motor (each motor needs its own axis)")
+    for m in robot.motors:
+        if not m.soft_min_deg < m.soft_max_deg:
+            raise RobotFileError(
+                f"legs.{m.leg}.{m.joint}: soft_min_deg ({m.soft_min_deg}) must be < soft_max_deg ({m.soft_max_deg})"
+            )
+    g = robot.leg
+    if abs(g.thigh_mm - g.shank_mm) >= g.h1:
+        raise RobotFileError("leg: the rest pose must put the foot below the hip (check rest_theta1_deg, rest_theta2_deg)")
+    if g.h1 <= 0:
+        raise RobotFileError(f"leg: rest pose puts the foot above the hip (h1 = {g.h1:.3f} mm); use rest angles with the foot below")
+
+
+def load_robot(path: str | Path | None) -> Robot:
+    """Load a robot file, or return the built-in default when ``path`` is None."""
+    if path is None:
+        return default_robot()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RobotFileError(f"cannot read robot file {p}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise RobotFileError(f"robot file {p} is not UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotFileError(f"robot file {p}: {exc}") from None
+    try:
+        return robot_from_dict(data)
+    except RobotFileError as exc:
+        raise RobotFileError(f"robot file {p}: {exc}") from None
+
+
+def iter_settings(robot: Robot) -> Iterator[tuple[str, Any]]:
+    """Every setting as (dotted key, value), in a stable order."""
+    for section in ("body", "leg", "linkage", "controller", "physics"):
+        obj = getattr(robot, section)
+        for f in fields(obj):
+            yield f"{section}.{f.name}", getattr(obj, f.name)
+    for leg in robot.legs:
+        yield f"legs.{leg.name}.mirror_x", leg.mirror_x
+        for joint in JOINTS:
+            m = getattr(leg, joint)
+            for f in fields(m):
+                if f.name not in ("leg", "joint"):
+                    yield f"legs.{leg.name}.{joint}.{f.name}", getattr(m, f.name)

@@ -1,0 +1,136 @@
+"""Robot file text: the commented TOML that ``robot init`` writes, and ``robot show``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import fields
+from typing import Any
+
+from .robot import JOINTS, Robot
+from .templating import fmt_number, render
+
+#: One-line explanations written beside each setting (units included).
+COMMENTS: dict[str, str] = {
+    "body.length_mm": "body length, mm (paper Table 1)",
+    "body.width_mm": "body width, mm",
+    "body.height_mm": "body height, mm",
+    "body.mass_kg": "total mass, kg",
+    "leg.thigh_mm": "L1, hip to knee, mm",
+    "leg.shank_mm": "L2, knee to foot, mm",
+    "leg.rest_theta1_deg": "pinned rest pose, thigh from +x, deg (CCW positive)",
+    "leg.rest_theta2_deg": "pinned rest pose, shank relative to thigh, deg",
+    "linkage.a_mm": "thigh crank, mm",
+    "linkage.b_mm": "thigh crank pivot distance, mm",
+    "linkage.a1_mm": "knee crank, mm",
+    "linkage.b1_mm": "knee crank pivot distance, mm",
+    "linkage.c_mm": "DE, the shank's lever, mm (not in the paper)",
+    "controller.servo_period_s": "SERVO_PERIOD, s",
+    "controller.motion_buffer": "motion buffer entries per axis group",
+    "controller.atype": "ATYPE of every axis (1 = pulse)",
+    "controller.estop_input": "input that stops all axes (RAPIDSTOP)",
+    "controller.stop_input": "input that ends an endless gait loop (cycles = 0)",
+    "controller.running_output": "output held ON while the gait runs",
+    "controller.table_line_chars": "longest TABLE(...) line in generated programs, characters",
+    "controller.approach_speed": "speed of the guarded move to rest, pulses/s",
+    "controller.approach_accel": "accel/decel of the guarded move, pulses/s^2",
+    "controller.table_start": "first TABLE index used by generated programs",
+    "controller.baud": "serial baud rate",
+    "physics.hip_spacing_mm": "fore-aft distance between front and hind hips, mm",
+    "physics.hip_width_mm": "lateral distance between left and right hips, mm",
+    "physics.thigh_mass_kg": "mass of one thigh, kg",
+    "physics.shank_mass_kg": "mass of one shank, kg",
+    "physics.foot_radius_mm": "radius of the foot contact sphere, mm",
+    "physics.kp": "joint position gain, N*m/rad",
+    "physics.kv": "joint damping, N*m*s/rad",
+    "physics.torque_limit_nm": "joint torque limit, N*m",
+    "physics.friction": "default floor friction coefficient",
+    "physics.timestep_s": "MuJoCo time step, s",
+    "motors.pulses_per_rev": "pulses per motor revolution",
+    "motors.gear": "motor turns per crank turn",
+    "motors.max_pulse_hz": "highest pulse rate the drive accepts, pulses/s",
+    "motors.max_accel": "highest pulse acceleration, pulses/s^2",
+    "motors.soft_min_deg": "soft limit, crank angle, deg",
+    "motors.soft_max_deg": "soft limit, crank angle, deg",
+    "mirror_x": "leg frame mirrored in x (front legs built as mirror images)",
+    "axis": "controller axis number",
+    "direction": "1 or -1: sign from crank angle to pulses",
+    "zero_offset_deg": "crank angle of pulse zero, deg",
+}
+
+_SECTION_TITLES = {
+    "body": "Body (paper Table 1)",
+    "leg": "Two-link leg (math.md section 3)",
+    "linkage": "Slotted-crank linkage (math.md section 4)",
+    "controller": "ZMC432 controller (zmc432.md)",
+    "physics": "MuJoCo model (zmc-gait physics); the paper gives none of these",
+}
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return json.dumps(v)
+    return fmt_number(v)
+
+
+def _item(robot: Robot, key: str, value: Any, comment_key: str | None = None) -> dict[str, Any]:
+    return {
+        "key": key.rsplit(".", 1)[-1],
+        "value": _toml_value(value),
+        "comment": COMMENTS.get(comment_key or key, ""),
+        "assumed": key in robot.assumed or (comment_key is not None and comment_key in robot.assumed),
+    }
+
+
+def _view(robot: Robot) -> dict[str, Any]:
+    sections = []
+    for name in ("body", "leg", "linkage", "controller", "physics"):
+        obj = getattr(robot, name)
+        sections.append({
+            "name": name,
+            "title": _SECTION_TITLES[name],
+            "items": [_item(robot, f"{name}.{f.name}", getattr(obj, f.name)) for f in fields(obj)],
+        })
+    shared = ("pulses_per_rev", "gear", "max_pulse_hz", "max_accel", "soft_min_deg", "soft_max_deg")
+    motors = robot.motors
+    common = {k: getattr(motors[0], k) for k in shared if all(getattr(m, k) == getattr(motors[0], k) for m in motors)}
+    motor_items = [_item(robot, f"motors.{k}", v) for k, v in common.items()]
+    legs = []
+    for leg in robot.legs:
+        joints = []
+        for joint in JOINTS:
+            m = getattr(leg, joint)
+            items = []
+            for k in ("axis", "direction", "zero_offset_deg", *shared):
+                if k in common:
+                    continue
+                full = f"legs.{leg.name}.{joint}.{k}"
+                item = _item(robot, full, getattr(m, k), f"motors.{k}" if k in shared else k)
+                item["assumed"] = full in robot.assumed or f"motors.{k}" in robot.assumed
+                items.append(item)
+            joints.append({"name": joint, "items": items})
+        mirror = _item(robot, f"legs.{leg.name}.mirror_x", leg.mirror_x, "mirror_x")
+        mirror["assumed"] = f"legs.{leg.name}.mirror_x" in robot.assumed
+        legs.append({"name": leg.name, "mirror": mirror, "joints": joints})
+    return {
+        "name": json.dumps(robot.name),
+        "h1": fmt_number(robot.leg.h1),
+        "assumed": [json.dumps(k) for k in robot.assumed],
+        "sections": sections,
+        "motor_items": motor_items,
+        "legs": legs,
+    }
+
+
+def render_toml(robot: Robot) -> str:
+    """The robot as a commented TOML robot file (loads back to an equal Robot)."""
+    return render("robot.toml.j2", **_view(robot))
+
+
+def describe(robot: Robot) -> str:
+    """Human-readable listing for ``robot show``: the same layout as the file."""
+    return render_toml(robot)
+
+
+def describe_json(robot: Robot) -> str:
+    """The robot as JSON (every setting, plus h1 and the assumed list)."""
+    return json.dumps(robot.to_dict(), indent=2, sort_keys=True) + "\n"
