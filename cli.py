@@ -233,11 +233,15 @@ def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output
 # (MuJoCo check: see codegen.physics)
 
 
+_NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", None) or getattr(
+    click.exceptions, "NoArgsIsHelp", click.exceptions.UsageError)
+
+
 def entry() -> None:
     """Console-script entry point: click usage errors become one line and exit code 2."""
     try:
         rv = main.main(standalone_mode=False)
-    except click.exceptions.NoArgsIsHelp as exc:
+    except _NO_ARGS_IS_HELP as exc:
         click.echo(exc.ctx.get_help() if exc.ctx else str(exc))
         sys.exit(0)
     except click.UsageError as exc:

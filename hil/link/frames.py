@@ -18,6 +18,7 @@ from dataclasses import dataclass
 PROTOCOL = "ZGL1"
 
 TERMINATORS = (0x0A, 0x0D)
+_TERM_RE = re.compile(rb"[\r\n]")
 
 
 def crc16(data: bytes) -> int:
@@ -107,18 +108,9 @@ class LineSplitter:
     def feed(self, data: bytes) -> list[bytes]:
         """Add ``data``; return the complete lines it finished."""
         self.buf.extend(data)
-        out: list[bytes] = []
-        start = 0
-        buf = self.buf
-        n = len(buf)
-        i = 0
-        while i < n:
-            if buf[i] in TERMINATORS:
-                if i > start:
-                    out.append(bytes(buf[start:i]))
-                start = i + 1
-            i += 1
-        del buf[:start]
+        parts = _TERM_RE.split(bytes(self.buf))
+        buf = self.buf = bytearray(parts[-1])
+        out = [p for p in parts[:-1] if p]
         if len(buf) > self.max_line:
             self.overflows += 1
             out.append(bytes(buf[: self.max_line]))
