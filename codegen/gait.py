@@ -72,16 +72,27 @@ def leg_times(t: np.ndarray, offset: float, period: float) -> np.ndarray:
     return np.mod(np.asarray(t, dtype=float) - offset * period, period)
 
 
-def gait_track(robot: Robot, trajectory: Trajectory, gait: Gait, t: np.ndarray) -> GaitTrack:
-    """Foot track and motor angles of all four legs at times ``t`` (s)."""
+def gait_track(
+    robot: Robot, trajectory: Trajectory, gait: Gait, t: np.ndarray, *, derivatives: bool = True
+) -> GaitTrack:
+    """Foot track and motor angles of all four legs at times ``t`` (s).
+
+    With ``derivatives=False`` only positions are evaluated (the feet's velocity,
+    acceleration and jerk arrays are then empty), the fast path for pulse tables.
+    """
     t = np.asarray(t, dtype=float)
     period = trajectory.params.period
     feet: dict[str, Samples] = {}
     legs: dict[str, LegSolution] = {}
+    empty = np.empty(0)
     for leg in robot.legs:
         local = leg_times(t, gait.offset(leg.name), period)
-        s = trajectory.sample(local)
-        s = Samples(t, s.x, s.y, s.vx, s.vy, s.ax, s.ay, s.jx, s.jy)
+        if derivatives:
+            s = trajectory.sample(local)
+            s = Samples(t, s.x, s.y, s.vx, s.vy, s.ax, s.ay, s.jx, s.jy)
+        else:
+            x, y = trajectory.position(local)
+            s = Samples(t, x, y, empty, empty, empty, empty, empty, empty)
         feet[leg.name] = s
         legs[leg.name] = solve_leg(robot, leg, s.x, s.y, t)
     return GaitTrack(gait, t, feet, legs)

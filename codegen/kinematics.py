@@ -77,21 +77,54 @@ def fk(theta1: np.ndarray, theta2: np.ndarray, geom: LegGeometry) -> tuple[np.nd
     return l1 * np.cos(theta1) + l2 * np.cos(s), l1 * np.sin(theta1) + l2 * np.sin(s)
 
 
+def _check_branch(
+    angle: np.ndarray, ratio: float, what: str, leg: str | None, t: np.ndarray | None
+) -> None:
+    """A crank map ``atan2(r sin q, 1 - r cos q)`` is monotonic (invertible on the rest branch)
+    only while ``cos q > r``; beyond that the linkage passes its dead point."""
+    if ratio >= 1.0:
+        return
+    bad = ~(np.cos(angle) > ratio)
+    if bad.any():
+        i = _first_bad(bad.ravel())
+        where = _where(leg, t, i)
+        raise UnreachableError(
+            f"{what} swing {math.degrees(float(np.asarray(angle).ravel()[i])):.6g} deg"
+            f"{' for ' + where if where else ''} passes the linkage's dead point "
+            f"(|swing| < {math.degrees(math.acos(ratio)):.4g} deg)"
+        )
+
+
 def linkage_forward(
-    theta1: np.ndarray, theta2: np.ndarray, link: Linkage, geom: LegGeometry
+    theta1: np.ndarray,
+    theta2: np.ndarray,
+    link: Linkage,
+    geom: LegGeometry,
+    *,
+    leg: str | None = None,
+    t: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Joint angles to crank (motor) angles ``(theta_h, theta_k)``, radians (math.md §4)."""
+    """Joint angles to crank (motor) angles ``(theta_h, theta_k)``, radians (math.md §4).
+
+    Raises :class:`UnreachableError` where a swing passes a crank's dead point,
+    beyond which the map cannot be inverted on the rest branch.
+    """
     a, b, a1, b1, c, l1 = link.a_mm, link.b_mm, link.a1_mm, link.b1_mm, link.c_mm, geom.thigh_mm
     beta = theta1 - math.radians(geom.rest_theta1_deg)
     gamma = theta2 - math.radians(geom.rest_theta2_deg)
+    _check_branch(beta, a / b, "thigh", leg, t)
+    _check_branch(gamma, c / l1, "shank", leg, t)
     theta_h = -np.arctan2(a * np.sin(beta), b - a * np.cos(beta))
     phi = np.arctan2(c * np.sin(gamma), l1 - c * np.cos(gamma))
     omega = -beta + phi
+    _check_branch(omega, a1 / b1, "knee rocker", leg, t)
     theta_k = np.arctan2(a1 * np.sin(omega), b1 - a1 * np.cos(omega))
     return theta_h, theta_k
 
 
-def _crank_inverse(theta: np.ndarray, ratio: float, what: str, leg: str | None, t: np.ndarray | None) -> np.ndarray:
+def _crank_inverse(
+    theta: np.ndarray, ratio: float, what: str, leg: str | None, t: np.ndarray | None, shown_sign: float = 1.0
+) -> np.ndarray:
     """Solve ``theta = atan2(r sin q, 1 - r cos q)`` for q on the branch through 0 (``ratio`` = 1/r)."""
     s = ratio * np.sin(theta)
     bad = ~(np.abs(s) <= 1.0)
@@ -100,7 +133,7 @@ def _crank_inverse(theta: np.ndarray, ratio: float, what: str, leg: str | None, 
         where = _where(leg, t, i)
         limit = math.degrees(math.asin(min(1.0, 1.0 / ratio)))
         raise UnreachableError(
-            f"{what} angle {math.degrees(float(np.asarray(theta).ravel()[i])):.6g} deg"
+            f"{what} angle {shown_sign * math.degrees(float(np.asarray(theta).ravel()[i])):.6g} deg"
             f"{' for ' + where if where else ''} is outside the linkage's range (|angle| < {limit:.4g} deg)"
         )
     return np.arcsin(s) - theta
@@ -118,7 +151,7 @@ def linkage_inverse(
     """Crank angles back to joint angles ``(theta1, theta2)``, radians: the inverse of :func:`linkage_forward`."""
     theta_h = np.asarray(theta_h, dtype=float)
     theta_k = np.asarray(theta_k, dtype=float)
-    beta = _crank_inverse(-theta_h, link.b_mm / link.a_mm, "thigh-motor", leg, t)
+    beta = _crank_inverse(-theta_h, link.b_mm / link.a_mm, "thigh-motor", leg, t, shown_sign=-1.0)
     omega = _crank_inverse(theta_k, link.b1_mm / link.a1_mm, "shank-motor", leg, t)
     phi = omega + beta
     gamma = _crank_inverse(phi, geom.thigh_mm / link.c_mm, "shank lever", leg, t)
@@ -161,9 +194,7 @@ def solve_leg(
     geom = robot.leg
     xl = foot_to_leg_frame(leg, x, geom)
     theta1, theta2 = ik(xl, y, geom, leg=leg.name, t=t)
-    th, tk = linkage_forward(theta1, theta2, robot.linkage, geom)
-    # a crank angle beyond the linkage's own range has no physical meaning
-    linkage_inverse(th, tk, robot.linkage, geom, leg=leg.name, t=t)
+    th, tk = linkage_forward(theta1, theta2, robot.linkage, geom, leg=leg.name, t=t)
     return LegSolution(leg.name, theta1, theta2, th, tk)
 
 

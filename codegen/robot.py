@@ -52,7 +52,8 @@ class LegGeometry:
         """Foot x in the rest pose, mm (0 for the paper's leg)."""
         t1 = math.radians(self.rest_theta1_deg)
         t2 = math.radians(self.rest_theta2_deg)
-        return self.thigh_mm * math.cos(t1) + self.shank_mm * math.cos(t1 + t2)
+        # rounded to 1e-9 mm so the paper's rest pose gives exactly 0, not 1e-14
+        return round(self.thigh_mm * math.cos(t1) + self.shank_mm * math.cos(t1 + t2), 9) + 0.0
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,8 @@ class Motor:
     pulses_per_rev: int = 10000
     gear: float = 10.0
     max_pulse_hz: float = 500_000.0
-    max_accel: float = 2.0e6
+    #: assumed; the quintic at 10 ms needs ~1.0e6, and 1 ms sampling adds up to 2/dt² = 2e6 of rounding jitter
+    max_accel: float = 4.0e6
     soft_min_deg: float = -35.0
     soft_max_deg: float = 35.0
 
@@ -137,6 +139,8 @@ class Physics:
     torque_limit_nm: float = 120.0
     friction: float = 0.8
     timestep_s: float = 0.001
+    link_radius_mm: float = 20.0  #: radius of the thigh and shank capsules (inertia only)
+    armature_kgm2: float = 0.01  #: reflected rotor inertia of each joint drive, kg·m²
 
 
 @dataclass(frozen=True)
@@ -238,6 +242,8 @@ DEFAULT_ASSUMED: tuple[str, ...] = (
     "physics.kp",
     "physics.kv",
     "physics.torque_limit_nm",
+    "physics.link_radius_mm",
+    "physics.armature_kgm2",
 )
 
 
@@ -255,9 +261,11 @@ _POSITIVE = {
     "a1_mm", "b1_mm", "c_mm", "pulses_per_rev", "gear", "max_pulse_hz", "max_accel",
     "servo_period_s", "motion_buffer", "table_line_chars", "approach_speed", "approach_accel",
     "baud", "hip_spacing_mm", "hip_width_mm", "thigh_mass_kg", "shank_mass_kg", "foot_radius_mm",
-    "kp", "torque_limit_nm", "timestep_s",
+    "kp", "torque_limit_nm", "timestep_s", "link_radius_mm",
 }
-_NON_NEGATIVE = {"estop_input", "stop_input", "running_output", "table_start", "kv", "friction", "axis", "atype"}
+_NON_NEGATIVE = {
+    "estop_input", "stop_input", "running_output", "table_start", "kv", "friction", "axis", "atype", "armature_kgm2",
+}
 
 
 def _check_value(key: str, name: str, value: Any, expected: Any) -> Any:

@@ -45,6 +45,8 @@ COMMENTS: dict[str, str] = {
     "physics.torque_limit_nm": "joint torque limit, N*m",
     "physics.friction": "default floor friction coefficient",
     "physics.timestep_s": "MuJoCo time step, s",
+    "physics.link_radius_mm": "radius of the thigh and shank capsules (inertia only), mm",
+    "physics.armature_kgm2": "reflected rotor inertia of each joint drive, kg*m^2",
     "motors.pulses_per_rev": "pulses per motor revolution",
     "motors.gear": "motor turns per crank turn",
     "motors.max_pulse_hz": "highest pulse rate the drive accepts, pulses/s",

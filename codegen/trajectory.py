@@ -139,11 +139,19 @@ class PiecewiseQuintic:
         self._d2 = self._d1[:, 1:] * powers[1:5]
         self._d3 = self._d2[:, 1:] * powers[1:4]
 
+    def _segments(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        seg = np.searchsorted(self.starts, t, side="right") - 1
+        np.clip(seg, 0, len(self.starts) - 1, out=seg)
+        return seg, t - self.starts[seg]
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        """Position only (the hot path of pulse generation)."""
+        seg, tau = self._segments(np.asarray(t, dtype=float))
+        return _horner(self.coeffs[seg], tau)
+
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration, jerk at times ``t`` inside [first knot, last knot]."""
-        t = np.asarray(t, dtype=float)
-        seg = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.starts) - 1)
-        tau = t - self.starts[seg]
+        seg, tau = self._segments(np.asarray(t, dtype=float))
         return (
             _horner(self.coeffs[seg], tau),
             _horner(self._d1[seg], tau),
@@ -177,6 +185,11 @@ class Trajectory:
     def sample(self, t: np.ndarray) -> Samples:
         """Sample the foot at times ``t`` (s); the cycle repeats with period T."""
         raise NotImplementedError
+
+    def position(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Foot position ``(x, y)`` only, mm; kinds may override this cheaper path."""
+        s = self.sample(t)
+        return s.x, s.y
 
     def knot_times(self) -> tuple[float, float]:
         """Lift-off and touchdown times inside the cycle, s."""
@@ -217,6 +230,10 @@ class BionicQuintic(Trajectory):
         x, vx, ax, jx = self.x_axis.evaluate(tc)
         y, vy, ay, jy = self.y_axis.evaluate(tc)
         return Samples(t, x, y, vx, vy, ax, ay, jx, jy)
+
+    def position(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        tc = self.phase_time(t)
+        return self.x_axis.position(tc), self.y_axis.position(tc)
 
 
 class _PhaseCurve(Trajectory):

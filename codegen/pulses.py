@@ -1,0 +1,391 @@
+"""Pulse tables: motor angles to absolute integer pulse positions, and the checks on them.
+
+A :class:`PulseTable` is one gait cycle sampled every ``dt_ticks`` servo periods
+plus a closing row (math.md §6).  Positions are rounded from the absolute crank
+angle relative to the zero reference, never accumulated from rounded deltas,
+so a periodic gait returns every axis to exactly the same integer.
+
+The controller plays a table row to row with ``MOVE_PTABS(dt_ticks, ...)``:
+every axis moves linearly, so the pulse rate is constant inside a segment
+(``Δp / dt``) and the acceleration is concentrated at the row boundaries
+(``Δrate / dt``, the quantity :func:`segment_accels` returns).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError, ViolationError
+from .gait import Gait, gait_track
+from .robot import Motor, Robot
+from .trajectory import Trajectory
+
+#: Largest magnitude (exclusive) a 32-bit float TABLE entry holds exactly: 2**24 pulses.
+FLOAT_EXACT_LIMIT = 2**24
+
+#: Violation kinds in the order they are reported.
+VIOLATION_KINDS: tuple[str, ...] = ("closure", "float_range", "soft_limit", "pulse_rate", "accel")
+
+
+@dataclass(frozen=True)
+class PulseTable:
+    """Absolute pulse positions of one cycle plus its closing row.
+
+    ``ticks`` (int64, rows) are servo periods from the start of the table:
+    ``0, dt_ticks, ..., cycle_ticks``; ``positions`` (int64, rows × axes) are
+    absolute pulse positions, one column per motor ordered by axis number.
+    """
+
+    ticks: np.ndarray
+    positions: np.ndarray
+    dt_ticks: int
+    servo_period: float
+    motors: tuple[str, ...]
+    axes: tuple[int, ...]
+
+    @property
+    def rows(self) -> int:
+        """Number of rows including the closing row."""
+        return int(self.positions.shape[0])
+
+    @property
+    def dt(self) -> float:
+        """Sample period, s."""
+        return self.dt_ticks * self.servo_period
+
+    @property
+    def cycle_ticks(self) -> int:
+        """Servo periods in one cycle (the closing row's tick)."""
+        return int(self.ticks[-1])
+
+    @property
+    def times(self) -> np.ndarray:
+        """Row times from the start of the table, s."""
+        return self.ticks * self.servo_period
+
+    def column(self, axis: int) -> int:
+        """Column index of an axis number."""
+        try:
+            return self.axes.index(axis)
+        except ValueError:
+            raise ParameterError(f"axis {axis} is not in the table (axes {', '.join(map(str, self.axes))})") from None
+
+    def select(self, axes: tuple[int, ...] | list[int]) -> "PulseTable":
+        """A table with only the given axes' columns, in the given order."""
+        cols = [self.column(a) for a in axes]
+        return PulseTable(
+            self.ticks.copy(), self.positions[:, cols].copy(), self.dt_ticks, self.servo_period,
+            tuple(self.motors[c] for c in cols), tuple(self.axes[c] for c in cols),
+        )
+
+    def to_csv(self) -> str:
+        """CSV text: header ``tick,axis0,...`` (axisN = axis number N), integer rows, LF line ends."""
+        header = ",".join(["tick", *(f"axis{a}" for a in self.axes)])
+        data = np.column_stack([self.ticks, self.positions]).astype(np.int64)
+        lines = [header, *(",".join(map(str, row)) for row in data.tolist())]
+        return "\n".join(lines) + "\n"
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 (hex) of :meth:`to_csv` as UTF-8 bytes."""
+        return hashlib.sha256(self.to_csv().encode("utf-8")).hexdigest()
+
+    @classmethod
+    def from_csv(cls, text: str, servo_period: float = 0.001, motors: tuple[str, ...] | None = None) -> "PulseTable":
+        """Parse :meth:`to_csv` output (LF or CRLF).  ``motors`` defaults to ``axisN`` names.
+
+        Raises :class:`ParameterError` naming the line on malformed input.
+        """
+        lines = text.replace("\r\n", "\n").split("\n")
+        if lines and lines[-1] == "":
+            lines.pop()
+        if not lines:
+            raise ParameterError("pulse table CSV line 1: empty input, expected a header tick,axis0,...")
+        header = lines[0].split(",")
+        if header[0] != "tick" or len(header) < 2:
+            raise ParameterError(f"pulse table CSV line 1: header must be tick,axisN,..., got {lines[0]!r}")
+        axes = []
+        for name in header[1:]:
+            if not (name.startswith("axis") and name[4:].isdigit()):
+                raise ParameterError(f"pulse table CSV line 1: column {name!r} is not axisN")
+            axes.append(int(name[4:]))
+        if len(set(axes)) != len(axes):
+            raise ParameterError("pulse table CSV line 1: an axis appears twice")
+        rows = []
+        for i, line in enumerate(lines[1:], start=2):
+            cells = line.split(",")
+            if len(cells) != len(header):
+                raise ParameterError(f"pulse table CSV line {i}: {len(cells)} fields, expected {len(header)}")
+            try:
+                rows.append([int(c) for c in cells])
+            except ValueError:
+                raise ParameterError(f"pulse table CSV line {i}: fields must be integers, got {line!r}") from None
+        if len(rows) < 2:
+            raise ParameterError(f"pulse table CSV line {len(lines) + 1}: a table needs at least two rows")
+        data = np.array(rows, dtype=np.int64)
+        ticks = data[:, 0]
+        steps = np.diff(ticks)
+        if not (steps > 0).all() or not (steps == steps[0]).all() or ticks[0] != 0:
+            bad = 2 if ticks[0] != 0 else int(np.flatnonzero((steps <= 0) | (steps != steps[0]))[0]) + 3
+            raise ParameterError(f"pulse table CSV line {bad}: ticks must start at 0 and rise in equal steps")
+        names = motors if motors is not None else tuple(f"axis{a}" for a in axes)
+        if len(names) != len(axes):
+            raise ParameterError(f"pulse table CSV: {len(names)} motor names for {len(axes)} columns")
+        return cls(ticks, data[:, 1:], int(steps[0]), float(servo_period), tuple(names), tuple(axes))
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One broken limit: the worst sample of one kind on one axis.
+
+    ``time_s`` is from the start of the played table; ``value`` and ``limit``
+    are in pulses, pulses/s or pulses/s² depending on ``kind``.
+    """
+
+    kind: str
+    axis: int
+    motor: str
+    time_s: float
+    value: float
+    limit: float
+    message: str
+
+
+# ----------------------------------------------------------------------------- angles <-> pulses
+
+
+def _motor_arrays(motors: tuple[Motor, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    direction = np.array([m.direction for m in motors], dtype=float)
+    zero = np.radians([m.zero_offset_deg for m in motors])
+    scale = np.array([m.pulses_per_radian for m in motors], dtype=float)
+    return direction, zero, scale
+
+
+def angles_to_pulses(robot: Robot, angles_rad: np.ndarray) -> np.ndarray:
+    """Crank angles (radians, (n, axes) ordered by axis number) to absolute pulses, int64.
+
+    ``p = round(direction·(θ - θ_zero)·pulses_per_rev·gear / 2π)`` (math.md §6),
+    rounding half to even, from the absolute angle every time.
+    """
+    angles = np.asarray(angles_rad, dtype=float)
+    direction, zero, scale = _motor_arrays(robot.motors)
+    if angles.shape[-1] != direction.size:
+        raise ParameterError(f"angles need {direction.size} columns (one per motor), got {angles.shape[-1]}")
+    return np.rint(direction * (angles - zero) * scale).astype(np.int64)
+
+
+def pulses_to_angles(robot: Robot, pulses: np.ndarray) -> np.ndarray:
+    """Absolute pulses ((n, axes) by axis number) back to crank angles, radians.
+
+    Exact to quantisation: ``|pulses_to_angles(angles_to_pulses(θ)) - θ| ≤ 0.5 / pulses_per_radian``.
+    """
+    p = np.asarray(pulses, dtype=float)
+    direction, zero, scale = _motor_arrays(robot.motors)
+    if p.shape[-1] != direction.size:
+        raise ParameterError(f"pulses need {direction.size} columns (one per motor), got {p.shape[-1]}")
+    return p / (direction * scale) + zero
+
+
+def rest_pulses(robot: Robot) -> np.ndarray:
+    """Pulse position of every axis (by axis number) in the pinned rest pose (crank angle 0), int64."""
+    return angles_to_pulses(robot, np.zeros((1, len(robot.motors))))[0]
+
+
+# ----------------------------------------------------------------------------- building
+
+
+def dt_to_ticks(dt: float, servo_period: float) -> int:
+    """Whole servo periods in ``dt`` (s); :class:`ParameterError` if ``dt`` is not a whole multiple."""
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ParameterError(f"dt must be > 0 s, got {dt!r}")
+    n = round(dt / servo_period)
+    if n < 1 or abs(n * servo_period - dt) > 1e-9 * max(dt, servo_period):
+        raise ParameterError(
+            f"dt={dt!r} s must be a whole number of servo periods (servo period {servo_period!r} s)"
+        )
+    return int(n)
+
+
+def cycle_rows(period: float, dt_ticks: int, servo_period: float) -> int:
+    """Segments per cycle; :class:`ParameterError` unless the period is a whole number of samples."""
+    cycle = round(period / servo_period)
+    if cycle < 1 or abs(cycle * servo_period - period) > 1e-9 * max(period, servo_period):
+        raise ParameterError(
+            f"period={period!r} s must be a whole number of servo periods (servo period {servo_period!r} s)"
+        )
+    if cycle % dt_ticks:
+        raise ParameterError(
+            f"period={period!r} s must be a whole number of samples of dt={dt_ticks * servo_period!r} s"
+        )
+    n = cycle // dt_ticks
+    if n < 2:
+        raise ParameterError(f"dt={dt_ticks * servo_period!r} s leaves fewer than 2 samples per cycle of {period!r} s")
+    return int(n)
+
+
+def positions_at(robot: Robot, trajectory: Trajectory, gait: Gait, t: np.ndarray) -> np.ndarray:
+    """Absolute pulse positions (int64, (n, axes) by axis number) at times ``t`` (s)."""
+    track = gait_track(robot, trajectory, gait, np.asarray(t, dtype=float))
+    return angles_to_pulses(robot, track.motor_angles(robot))
+
+
+def build_pulse_table(robot: Robot, trajectory: Trajectory, gait: Gait, dt: float = 0.01) -> PulseTable:
+    """One gait cycle sampled every ``dt`` (s, whole servo periods) plus the closing row at t = T.
+
+    Row ``k`` is the gait at ``t = k·dt``; the closing row is the gait evaluated at
+    ``t = T`` (the trajectory's own periodicity), not a copy of row 0, so that
+    :func:`check_table` can verify closure.
+    """
+    sp = robot.controller.servo_period_s
+    dt_ticks = dt_to_ticks(dt, sp)
+    n = cycle_rows(trajectory.params.period, dt_ticks, sp)
+    ticks = np.arange(n + 1, dtype=np.int64) * dt_ticks
+    t = ticks * sp
+    t[-1] = trajectory.params.period  # exact T, not n·dt rounded
+    positions = positions_at(robot, trajectory, gait, t)
+    motors = robot.motors
+    return PulseTable(ticks, positions, dt_ticks, sp, tuple(m.name for m in motors), tuple(m.axis for m in motors))
+
+
+# ----------------------------------------------------------------------------- rates and checks
+
+
+def segment_rates(table: PulseTable) -> np.ndarray:
+    """Constant pulse rate of every segment (row i to i+1), pulses/s, shape (rows-1, axes)."""
+    return np.diff(table.positions, axis=0).astype(float) / table.dt
+
+
+def segment_accels(table: PulseTable) -> np.ndarray:
+    """Rate change at every row boundary / dt, pulses/s², shape (rows-1, axes).
+
+    Row ``i`` is the change from segment ``i`` to ``i+1``; the last row is the
+    wrap-around seam from the last segment to the first (the loop replays the table).
+    """
+    r = segment_rates(table)
+    return (np.roll(r, -1, axis=0) - r) / table.dt
+
+
+def soft_limits_pulses(motor: Motor) -> tuple[float, float]:
+    """A motor's soft limits (crank degrees) as a (low, high) pulse range."""
+    ends = [motor.direction * math.radians(d - motor.zero_offset_deg) * motor.pulses_per_radian
+            for d in (motor.soft_min_deg, motor.soft_max_deg)]
+    return min(ends), max(ends)
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def check_table(robot: Robot, table: PulseTable, cycles: int = 1) -> list[Violation]:
+    """Every broken limit of a table played ``cycles`` times, worst sample per kind and axis.
+
+    Kinds: ``closure`` (last row differs from row 0), ``float_range`` (|p| ≥ 2**24),
+    ``soft_limit`` (crank soft limits in pulses), ``pulse_rate`` (|segment rate| >
+    ``max_pulse_hz``), ``accel`` (|rate change|/dt > ``max_accel``, seam included).
+    With ``cycles > 1`` an unclosed table also shows its seam jump in the rate check.
+    Returns an empty list when the table passes.
+    """
+    if not isinstance(cycles, int) or cycles < 1:
+        raise ParameterError(f"cycles must be an integer >= 1 for a check, got {cycles!r}")
+    by_axis = {m.axis: m for m in robot.motors}
+    try:
+        motors = [by_axis[a] for a in table.axes]
+    except KeyError as exc:
+        raise ParameterError(f"the table has axis {exc.args[0]}, which the robot does not use") from None
+    p = table.positions
+    T = table.cycle_ticks * table.servo_period
+    out: list[Violation] = []
+
+    def add(kind: str, col: int, time_s: float, value: float, limit: float, what: str) -> None:
+        m = motors[col]
+        out.append(Violation(
+            kind, m.axis, m.name, float(time_s), float(value), float(limit),
+            f"{kind}: axis {m.axis} ({m.name}) at t={_fmt(time_s)} s: {what}",
+        ))
+
+    # closure
+    for col in np.flatnonzero(p[-1] != p[0]):
+        add("closure", col, T, p[-1, col], p[0, col],
+            f"ends the cycle at {p[-1, col]} pulses, not at its start {p[0, col]} pulses")
+    # float range
+    mag = np.abs(p)
+    for col in np.flatnonzero((mag >= FLOAT_EXACT_LIMIT).any(axis=0)):
+        i = int(np.argmax(mag[:, col]))
+        add("float_range", col, table.times[i], p[i, col], FLOAT_EXACT_LIMIT,
+            f"position {p[i, col]} pulses is not exact in a 32-bit float TABLE (|p| must be < {FLOAT_EXACT_LIMIT})")
+    # soft limits
+    for col, m in enumerate(motors):
+        lo, hi = soft_limits_pulses(m)
+        excess = np.maximum(lo - p[:, col], p[:, col] - hi)
+        if (excess > 0).any():
+            i = int(np.argmax(excess))
+            limit = lo if p[i, col] < lo else hi
+            add("soft_limit", col, table.times[i], p[i, col], limit,
+                f"position {p[i, col]} pulses is beyond the soft limit {_fmt(limit)} pulses "
+                f"(crank {_fmt(m.soft_min_deg)}..{_fmt(m.soft_max_deg)} deg)")
+    # rates: the table's segments, plus the seam segment (last row -> row 1) when replayed
+    rates = segment_rates(table)
+    starts = table.times[:-1]
+    if cycles > 1:
+        seam = (p[1] - p[-1]).astype(float) / table.dt
+        rates_all = np.vstack([rates, seam[None, :]])
+        starts_all = np.append(starts, T)
+    else:
+        rates_all, starts_all = rates, starts
+    limit_hz = np.array([m.max_pulse_hz for m in motors])
+    over = np.abs(rates_all) / limit_hz
+    for col in np.flatnonzero((over > 1).any(axis=0)):
+        i = int(np.argmax(over[:, col]))
+        add("pulse_rate", col, starts_all[i], rates_all[i, col], limit_hz[col],
+            f"pulse rate {_fmt(rates_all[i, col])} pulses/s exceeds max_pulse_hz {_fmt(limit_hz[col])}")
+    # accelerations at row boundaries, wrap-around seam included
+    acc = segment_accels(table)
+    at = table.times[1:]
+    limit_acc = np.array([m.max_accel for m in motors])
+    over = np.abs(acc) / limit_acc
+    for col in np.flatnonzero((over > 1).any(axis=0)):
+        i = int(np.argmax(over[:, col]))
+        add("accel", col, at[i], acc[i, col], limit_acc[col],
+            f"acceleration {_fmt(acc[i, col])} pulses/s^2 exceeds max_accel {_fmt(limit_acc[col])}")
+    order = {k: i for i, k in enumerate(VIOLATION_KINDS)}
+    out.sort(key=lambda v: (order[v.kind], v.axis))
+    return out
+
+
+def raise_on_violations(violations: list[Violation]) -> None:
+    """Raise :class:`ViolationError` with the first violation's message (and how many more)."""
+    if violations:
+        more = f" (and {len(violations) - 1} more; --allow-violations writes the program anyway)" \
+            if len(violations) > 1 else " (--allow-violations writes the program anyway)"
+        raise ViolationError(violations[0].message + more)
+
+
+@dataclass(frozen=True)
+class AxisPeaks:
+    """Peak |rate| and |accel| of one axis with its limits (pulses/s, pulses/s²) and position range."""
+
+    axis: int
+    motor: str
+    peak_rate: float
+    max_pulse_hz: float
+    peak_accel: float
+    max_accel: float
+    min_pulse: int
+    max_pulse: int
+
+
+def axis_peaks(robot: Robot, table: PulseTable) -> list[AxisPeaks]:
+    """Per-axis peaks of a table against the robot's limits, in table column order."""
+    by_axis = {m.axis: m for m in robot.motors}
+    rates = np.abs(segment_rates(table)).max(axis=0)
+    accs = np.abs(segment_accels(table)).max(axis=0)
+    out = []
+    for col, a in enumerate(table.axes):
+        m = by_axis[a]
+        out.append(AxisPeaks(a, m.name, float(rates[col]), m.max_pulse_hz, float(accs[col]), m.max_accel,
+                             int(table.positions[:, col].min()), int(table.positions[:, col].max())))
+    return out

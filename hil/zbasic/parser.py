@@ -1,0 +1,238 @@
+"""Lexer and parser of the ZBasic subset (lark, LALR(1), contextual lexer).
+
+The grammar is *flat*: a program is a list of lines, a line is a list of
+statements separated by ``:``.  Block statements (``IF ... THEN`` without a
+statement after ``THEN``, ``ELSEIF``, ``ELSE``, ``ENDIF``, ``WHILE``, ``WEND``,
+``FOR``, ``NEXT``, ``REPEAT``, ``UNTIL``, ``SUB``, ``END SUB``) are ordinary
+statements here; :mod:`hil.zbasic.compiler` matches them up, which gives
+better error messages ("WHILE without WEND" located at the ``WHILE``) than a
+nested grammar would.
+
+Names of commands, axis parameters, functions, variables and SUBs are all
+``NAME`` tokens; the compiler resolves them.  Only the words in
+:data:`KEYWORDS` are reserved by the grammar.
+"""
+
+from __future__ import annotations
+
+from lark import Lark, Token, Tree
+from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from .errors import BasicError
+
+#: Words reserved by the grammar (case-insensitive).
+KEYWORDS: tuple[str, ...] = (
+    "IF", "THEN", "ELSE", "ELSEIF", "ENDIF", "END", "WHILE", "WEND", "FOR", "TO", "STEP", "NEXT",
+    "REPEAT", "UNTIL", "GOTO", "GOSUB", "RETURN", "SUB", "EXIT", "GLOBAL", "DIM", "LOCAL", "CONST",
+    "PRINT", "WAIT", "RUNTASK", "STOPTASK", "HALT", "AXIS", "AND", "OR", "XOR", "NOT", "MOD", "REM",
+)
+
+_KW_ALT = "|".join(KEYWORDS)
+
+GRAMMAR = r"""
+start: line*
+line: LABEL* _seq? _NL
+
+_seq: _COLON+
+    | _COLON* (_stmt _COLON+)* _stmt _COLON*
+    | _COLON* (_stmt _COLON+)* if_line
+
+_stmt: _simple | if_start | elseif | else_ | endif | while_ | wend | for_ | next_
+     | repeat | until | sub_start | end_sub
+
+_simple: assign | call | print | print_star | goto | gosub | return_ | end_ | halt
+       | wait_idle | wait_until | runtask | stoptask | decl | const_decl | exit_sub
+
+if_line: IF expr THEN body [ELSE body]
+body: _simple (_COLON+ _simple)* _COLON*
+
+if_start: IF expr THEN
+elseif: ELSEIF expr THEN
+else_: ELSE
+endif: ENDIF | END IF
+while_: WHILE expr
+wend: WEND
+for_: FOR NAME EQ expr TO expr [STEP expr]
+next_: NEXT [NAME]
+repeat: REPEAT
+until: UNTIL expr
+sub_start: [GLOBAL] SUB NAME [ "(" [NAME ("," NAME)*] ")" ]
+end_sub: END SUB
+exit_sub: EXIT SUB
+
+assign: ref EQ expr ("," expr)*
+call: ref
+print: (PRINT | QMARK) [pitem (PSEP pitem?)*]
+print_star: (PRINT | QMARK) STAR NAME
+pitem: expr | STRING
+goto: GOTO NAME
+gosub: GOSUB NAME
+return_: RETURN [expr]
+end_: END
+halt: HALT
+wait_idle: WAIT NAME
+wait_until: WAIT UNTIL expr
+runtask: RUNTASK expr "," NAME [ "(" [expr ("," expr)*] ")" ]
+stoptask: STOPTASK [expr]
+decl: (GLOBAL | DIM | LOCAL) declitem ("," declitem)*
+declitem: NAME [ "(" expr ")" ] [ EQ expr ]
+const_decl: [GLOBAL] CONST NAME EQ expr
+
+ref: NAME [ LPAR [expr ("," expr)*] ")" ] [AXIS "(" expr ")"]
+
+?expr: expr OR andx -> logic
+     | expr XOR andx -> logic
+     | andx
+?andx: andx AND notx -> logic
+     | notx
+?notx: NOT notx -> not_
+     | cmp
+?cmp: cmp (CMPOP | EQ) sum -> binop
+    | sum
+?sum: sum ADDOP term -> binop
+    | term
+?term: term (STAR | SLASH | MOD) unary -> binop
+     | unary
+?unary: ADDOP unary -> unop
+      | power
+?power: atom "^" unary -> pow_
+      | atom
+?atom: NUMBER -> num
+     | HEX -> hexnum
+     | "(" expr ")"
+     | ref
+
+LPAR: "("
+CMPOP: "<>" | "<=" | ">=" | "<" | ">"
+EQ: "="
+STAR: "*"
+SLASH: "/"
+ADDOP: "+" | "-"
+PSEP: "," | ";"
+QMARK: "?"
+
+IF: "IF"i
+THEN: "THEN"i
+ELSE: "ELSE"i
+ELSEIF: "ELSEIF"i
+ENDIF: "ENDIF"i
+END: "END"i
+WHILE: "WHILE"i
+WEND: "WEND"i
+FOR: "FOR"i
+TO: "TO"i
+STEP: "STEP"i
+NEXT: "NEXT"i
+REPEAT: "REPEAT"i
+UNTIL: "UNTIL"i
+GOTO: "GOTO"i
+GOSUB: "GOSUB"i
+RETURN: "RETURN"i
+SUB: "SUB"i
+EXIT: "EXIT"i
+GLOBAL: "GLOBAL"i
+DIM: "DIM"i
+LOCAL: "LOCAL"i
+CONST: "CONST"i
+PRINT: "PRINT"i
+WAIT: "WAIT"i
+RUNTASK: "RUNTASK"i
+STOPTASK: "STOPTASK"i
+HALT: "HALT"i
+AXIS: "AXIS"i
+AND: "AND"i
+OR: "OR"i
+XOR: "XOR"i
+NOT: "NOT"i
+MOD: "MOD"i
+
+LABEL.2: /(?!(?:__KW__)(?![A-Za-z0-9_]))[A-Za-z_][A-Za-z0-9_]*[ \t]*:(?!=)/i
+NAME: /[a-z_][a-z0-9_]*/i
+NUMBER: /(\d+\.\d*|\.\d+)([eE][+-]?\d+)?|\d+[eE][+-]?\d+|\d+/
+HEX: /\$[0-9a-fA-F]+/
+STRING: /"[^"\n]*"/
+_COLON: ":"
+_NL: /\n/
+
+REMARK.3: /REM(?![A-Za-z0-9_])[^\n]*/i
+COMMENT: /'[^\n]*/
+WS: /[ \t\f\v]+/
+%ignore WS
+%ignore COMMENT
+%ignore REMARK
+""".replace("__KW__", _KW_ALT)
+
+_parser: Lark | None = None
+
+
+def _get_parser() -> Lark:
+    global _parser
+    if _parser is None:
+        _parser = Lark(GRAMMAR, parser="lalr", lexer="contextual", propagate_positions=True,
+                       maybe_placeholders=True)
+    return _parser
+
+
+def normalize_source(text: str) -> str:
+    """Return ``text`` with CRLF/CR line ends turned into LF, a leading BOM removed and a final LF."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    if not text.endswith("\n"):
+        text += "\n"
+    return text
+
+
+def _describe_token(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of input"
+    if tok.type == "_NL":
+        return "end of line"
+    return repr(str(tok.value))
+
+
+_TERMINAL_NAMES = {
+    "_NL": "end of line", "_COLON": "':'", "LPAR": "'('", "RPAR": "')'", "COMMA": "','",
+    "EQUAL": "'='", "STAR": "'*'", "CIRCUMFLEX": "'^'", "CMPOP": "comparison", "ADDOP": "'+' or '-'",
+    "STAR": "'*'", "SLASH": "'/'", "EQ": "'='", "PSEP": "',' or ';'", "QMARK": "'?'", "NAME": "name", "NUMBER": "number",
+    "HEX": "hex number", "STRING": "string", "LABEL": "label", "$END": "end of input",
+}
+
+
+def _describe_expected(expected: set[str]) -> str:
+    names = sorted({_TERMINAL_NAMES.get(e, e if not e.startswith("__") else "symbol") for e in expected})
+    if len(names) > 8:
+        names = names[:8] + ["..."]
+    return ", ".join(names)
+
+
+def parse_tree(text: str, filename: str = "<program>") -> Tree:
+    """Parse normalized source text into a lark tree; raise :class:`BasicError` on any syntax error."""
+    parser = _get_parser()
+    lines = text.split("\n")
+    try:
+        return parser.parse(text)
+    except UnexpectedCharacters as e:
+        ch = text[e.pos_in_stream] if 0 <= e.pos_in_stream < len(text) else "?"
+        raise BasicError(filename, e.line, e.column, f"unexpected character {ch!r}") from None
+    except UnexpectedToken as e:
+        tok = e.token
+        line, col = getattr(tok, "line", None), getattr(tok, "column", None)
+        if tok.type == "$END" or not line or line < 1:
+            line = max(1, len(lines) - 1)
+            col = len(lines[line - 1]) + 1 if line - 1 < len(lines) else 1
+        msg = f"syntax error: unexpected {_describe_token(tok)}"
+        exp = _describe_expected(set(e.expected or ()))
+        if exp:
+            msg += f" (expected {exp})"
+        raise BasicError(filename, line, col or 1, msg) from None
+    except UnexpectedEOF:
+        line = max(1, len(lines) - 1)
+        raise BasicError(filename, line, 1, "syntax error: unexpected end of input") from None
+    except UnexpectedInput as e:  # pragma: no cover - other lark input errors
+        raise BasicError(filename, max(1, getattr(e, "line", 1) or 1), max(1, getattr(e, "column", 1) or 1),
+                         "syntax error") from None
+    except LarkError as e:  # pragma: no cover - defensive
+        raise BasicError(filename, 1, 1, f"syntax error: {e}") from None
+    except RecursionError:
+        raise BasicError(filename, 1, 1, "program nested too deeply") from None

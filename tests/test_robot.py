@@ -1,0 +1,79 @@
+"""The robot file: defaults, round trip, validation messages."""
+
+from __future__ import annotations
+
+import tomllib
+
+import pytest
+
+from codegen.errors import RobotFileError
+from codegen.robot import default_robot, load_robot, lookup, robot_from_dict
+from codegen.robotfile import render_toml
+
+
+def test_default_robot_is_the_papers(robot):
+    assert (robot.body.length_mm, robot.body.width_mm, robot.body.height_mm, robot.body.mass_kg) == (790, 440, 418, 37.5)
+    assert robot.leg.thigh_mm == robot.leg.shank_mm == 200
+    assert (robot.linkage.a_mm, robot.linkage.b_mm, robot.linkage.a1_mm, robot.linkage.b1_mm) == (111.5, 165, 65, 130)
+
+
+def test_assumed_values_are_listed(robot):
+    assert "linkage.c_mm" in robot.assumed and "motors.pulses_per_rev" in robot.assumed
+    assert dict(robot.assumed_settings())["linkage.c_mm"] == 65.0
+    assert dict(robot.assumed_settings())["motors.gear"] == 10.0
+
+
+def test_written_robot_file_loads_back_equal(tmp_path, robot):
+    path = tmp_path / "robot.toml"
+    path.write_text(render_toml(robot))
+    assert load_robot(path) == robot
+
+
+def test_written_robot_file_marks_assumed_lines(robot):
+    text = render_toml(robot)
+    line = next(ln for ln in text.splitlines() if ln.startswith("c_mm"))
+    assert "ASSUMED" in line
+    line = next(ln for ln in text.splitlines() if ln.startswith("a_mm"))
+    assert "ASSUMED" not in line
+
+
+def test_right_side_motors_face_the_other_way_by_default(robot):
+    assert lookup(robot, "legs.RF.hip.direction") == -1 and lookup(robot, "legs.LF.hip.direction") == 1
+    assert robot.leg_by_name("LF").mirror_x and not robot.leg_by_name("LH").mirror_x
+
+
+def test_a_file_overrides_one_motor(robot):
+    r = robot_from_dict({"legs": {"LH": {"knee": {"axis": 9, "direction": -1}}}, "legs_extra": None} if False else
+                        {"legs": {"LH": {"knee": {"axis": 9, "direction": -1}}}})
+    m = r.leg_by_name("LH").knee
+    assert (m.axis, m.direction) == (9, -1)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"linkage": {"c_mm": -1}}, "linkage.c_mm must be > 0, got -1"),
+        ({"linkage": {"d_mm": 1}}, "unknown key linkage.d_mm"),
+        ({"body": {"mass_kg": "heavy"}}, "body.mass_kg must be a number"),
+        ({"legs": {"XX": {}}}, "unknown leg legs.XX"),
+        ({"legs": {"RF": {"hip": {"direction": 2}}}}, "legs.RF.hip.direction must be 1 or -1, got 2"),
+        ({"legs": {"RF": {"hip": {"axis": 0}}}}, "axis 0 is used by more than one motor"),
+        ({"motors": {"gear": 0}}, "motors.gear must be > 0"),
+        ({"assumed": ["linkage.zz"]}, "not a robot setting"),
+        ({"wheels": 4}, "unknown key wheels"),
+    ],
+)
+def test_malformed_robot_names_the_key_and_value(data, message):
+    with pytest.raises(RobotFileError, match=message.replace(".", r"\.")):
+        robot_from_dict(data)
+
+
+def test_bad_toml_is_a_robot_file_error(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[body\nmass_kg = 1")
+    with pytest.raises(RobotFileError, match="bad.toml"):
+        load_robot(p)
+
+
+def test_default_file_parses_as_toml(robot):
+    assert tomllib.loads(render_toml(robot))["name"] == "paper-quadruped"
