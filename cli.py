@@ -223,8 +223,117 @@ def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output
 # ----------------------------------------------------------------------------- compare / plot
 # (metrics and plots: see codegen.metrics, codegen.plots)
 
+FIGURE_NAMES = ("paths", "displacement", "velocity", "acceleration", "joints", "joint-velocity", "motors")
+
+
+@main.command()
+@trajectory_options(with_kind=False)
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also draw the three foot paths (paper Fig. 12) to this .png or .svg file.")
+@click.option("-o", "--output", default="-", show_default=True, help="Output file, or - for stdout.")
+@robot_option
+def compare(fmt: str, plot_file: Path | None, output: str, robot_file: Path | None, **kw: Any) -> None:
+    """Metrics of the quintic, cycloid and cubic trajectories side by side.
+
+    JSON: a list of objects with the keys trajectory, x_min, x_max, lift, backswing, retraction,
+    peak_speed_x/y, peak_accel_x/y, peak_jerk_x/y, liftoff_accel_x/y, touchdown_accel_x/y,
+    seam_accel_jump, envelope_area, body_speed_no_slip, body_speed_paper (mm, s).
+    """
+    from codegen import metrics
+    from codegen.fileio import atomic_write_many
+    from codegen.robot import load_robot
+
+    r = load_robot(robot_file)
+    params = pop_trajectory_params(kw, r)
+    files: dict[Path, str | bytes] = {}
+    if plot_file is not None:
+        from codegen import plots
+
+        files[plot_file] = plots.render_figure("paths", params, r, plots.format_for(plot_file))
+    ms = metrics.compare_all(params)
+    text = {"table": metrics.format_table, "csv": metrics.to_csv, "json": metrics.to_json}[fmt](ms)
+    if output not in (None, "-"):
+        files[Path(output)] = text
+    atomic_write_many(files)
+    if output in (None, "-"):
+        click.echo(text, nl=False)
+
+
+@main.command()
+@click.option("--figure", "figure_name", type=click.Choice(FIGURE_NAMES), required=True,
+              help="Figure family (paths: Fig. 12, displacement: 11, velocity: 13-14, acceleration: 15, "
+                   "joints: 17/19, joint-velocity: 18/20, motors: the eight crank angles).")
+@trajectory_options()
+@click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
+              show_default=True, help="Gait of the motors figure.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Output file, .png or .svg.")
+@robot_option
+def plot(figure_name: str, kind: str, gait_name: str, output: Path, robot_file: Path | None, **kw: Any) -> None:
+    """Draw one of the paper's figures to a PNG or SVG file.
+
+    --trajectory and --gait choose the motors figure's trajectory and gait; the other figures
+    show all three trajectory kinds.
+    """
+    from codegen import gait, plots
+    from codegen.robot import load_robot
+
+    plots.format_for(output)
+    r = load_robot(robot_file)
+    g = gait.get_gait(gait_name)
+    params = pop_trajectory_params(kw, r, g.duty)
+    plots.save_figure(figure_name, params, r, output, kind=kind, gait=g)
+
 # ----------------------------------------------------------------------------- generate
 # (pulse tables and programs: see codegen.pulses, codegen.render)
+
+
+@main.command()
+@trajectory_options()
+@click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
+              show_default=True, help="Gait (single-leg uses only its duty factor).")
+@click.option("--cycles", type=click.IntRange(min=0), default=10, show_default=True,
+              help="Gait cycles the program plays; 0 = until the stop input.")
+@click.option("--dt", type=FLOAT, default=0.01, show_default=True,
+              help="Sample period of the pulse table, s (whole servo periods).")
+@click.option("--template", type=click.Choice(["trot", "single-leg", "player"]), default="trot",
+              show_default=True, help="Program to write.")
+@click.option("--leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default="LH", show_default=True,
+              help="Leg of the single-leg program.")
+@robot_option
+@click.option("--allow-violations", is_flag=True,
+              help="Write the program even if a limit is broken (its header says so).")
+@click.option("--dry-run", is_flag=True, help="Print the summary and write nothing.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="out/NAME.bas: writes NAME.bas, NAME.pulses.csv and NAME.manifest.json.")
+def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, leg: str,
+             robot_file: Path | None, allow_violations: bool, dry_run: bool, output: Path | None,
+             **kw: Any) -> None:
+    """Pulse table and ZMC432 Basic program of a trajectory and gait.
+
+    Checks closure, pulse rates, accelerations, soft limits and the TABLE float range
+    first; a broken limit stops with exit code 2 and writes nothing.
+    """
+    from codegen import gait, render
+    from codegen.fileio import atomic_write_many
+    from codegen.robot import load_robot
+
+    if output is None and not dry_run:
+        raise click.UsageError("-o/--output is required unless --dry-run is given")
+    r = load_robot(robot_file)
+    g = gait.get_gait(gait_name)
+    params = pop_trajectory_params(kw, r, g.duty)
+    prog = render.generate(r, kind, params, g, template=template, cycles=cycles, dt=dt, leg=leg,
+                           allow_violations=allow_violations, strict=not dry_run)
+    if dry_run:
+        click.echo(prog.summary, nl=False)
+        prog.check_allowed()
+        return
+    files = prog.files(output)
+    atomic_write_many(files)
+    for p in files:
+        click.echo(f"wrote {p}", err=True)
 
 # ----------------------------------------------------------------------------- hil
 # (simulated controller and serial link: see hil)

@@ -95,19 +95,21 @@ def one_sided(traj: Trajectory, t: np.ndarray, side: int) -> Samples:
     Evaluates the analytic derivatives a tiny step ``δ = side·1e-9·T`` away and
     removes the first-order term (``a(t±) = a(t+δ) - j(t+δ)·δ``, likewise for
     position and velocity), so a trajectory whose pieces are smooth gives its
-    limits to about ``1e-18·T²·snap``.  Jerk is returned as evaluated at ``t+δ``.
+    limits to about ``1e-18·T²·snap``.  Jerk, whose derivative is not sampled,
+    is extrapolated from ``t+δ`` and ``t+2δ`` (``2·j(t+δ) - j(t+2δ)``).
     """
     if side not in (1, -1):
         raise ParameterError(f"side must be +1 or -1, got {side!r}")
     t = np.asarray(t, dtype=float)
     d = side * _EPS * traj.params.period
     s = traj.sample(t + d)
+    s2 = traj.sample(t + 2 * d)
     return Samples(
         t,
         s.x - s.vx * d, s.y - s.vy * d,
         s.vx - s.ax * d, s.vy - s.ay * d,
         s.ax - s.jx * d, s.ay - s.jy * d,
-        s.jx, s.jy,
+        2 * s.jx - s2.jx, 2 * s.jy - s2.jy,
     )
 
 
@@ -189,7 +191,7 @@ def trajectory_metrics(traj: Trajectory, n: int = 20000) -> Metrics:
     plus = one_sided(traj, np.array([0.0, tsw]), +1)
     minus = one_sided(traj, np.array([T, tsw]), -1)
     jump = max(peak(plus.ax - minus.ax), peak(plus.ay - minus.ay))
-    x_td = float(one_sided(traj, np.array([tsw]), -1).x[0])
+    x_td = float(td.x[0])
     return Metrics(
         trajectory=traj.name,
         x_min=float(np.min(everything.x)),

@@ -25,8 +25,8 @@ Units: the robot file is in mm; MuJoCo runs in SI (m, kg, s, N·m).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Callable
+from dataclasses import dataclass, field, fields
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -34,6 +34,7 @@ import numpy as np
 from .errors import ParameterError
 from .gait import Gait, gait_track, leg_times
 from .kinematics import linkage_inverse
+from .pulses import PulseTable, build_pulse_table, pulses_to_angles
 from .robot import Leg, Robot
 from .trajectory import TrajectoryParams, make
 
@@ -54,58 +55,6 @@ FELL_TILT_DEG = 45.0  #: fell when |roll| or |pitch| exceeds this
 CONTACT_THRESHOLD_N = 5.0  #: a foot is in contact when its normal force exceeds this
 
 
-# ----------------------------------------------------------------------------- pulses
-# Private stand-in for codegen.pulses (math.md §6) until the colleague's module lands.
-
-
-@dataclass(frozen=True)
-class _PulseTable:
-    """Same fields as ``codegen.pulses.PulseTable``: ticks (rows,), positions (rows, n_axes) in pulses."""
-
-    ticks: np.ndarray
-    positions: np.ndarray
-    dt_ticks: int
-    servo_period: float
-    motors: tuple[str, ...]
-    axes: tuple[int, ...]
-
-
-def _angles_to_pulses(robot: Robot, angles: np.ndarray) -> np.ndarray:
-    """Crank angles (rad, (n, 8) by axis) to absolute pulses, math.md §6 (int64)."""
-    out = np.empty(angles.shape, dtype=np.int64)
-    for col, m in enumerate(robot.motors):
-        zero = math.radians(m.zero_offset_deg)
-        out[:, col] = np.rint(m.direction * (angles[:, col] - zero) * m.pulses_per_radian).astype(np.int64)
-    return out
-
-
-def _pulses_to_angles(robot: Robot, pulses: np.ndarray) -> np.ndarray:
-    """Absolute pulses ((n, 8) by axis, may be fractional) back to crank angles, rad."""
-    pulses = np.asarray(pulses, dtype=float)
-    out = np.empty(pulses.shape)
-    for col, m in enumerate(robot.motors):
-        out[:, col] = math.radians(m.zero_offset_deg) + pulses[:, col] / (m.direction * m.pulses_per_radian)
-    return out
-
-
-def _build_pulse_table(robot: Robot, trajectory: Any, gait: Gait, dt: float = 0.01) -> _PulseTable:
-    servo = robot.controller.servo_period_s
-    dt_ticks = int(round(dt / servo))
-    cycle_ticks = int(round(trajectory.params.period / servo))
-    if dt_ticks < 1 or abs(dt_ticks * servo - dt) > 1e-9 or cycle_ticks % dt_ticks:
-        raise ParameterError(f"dt must be a whole number of servo periods dividing the gait cycle, got {dt!r}")
-    ticks = np.arange(0, cycle_ticks + 1, dt_ticks, dtype=np.int64)
-    track = gait_track(robot, trajectory, gait, ticks * servo)
-    positions = _angles_to_pulses(robot, track.motor_angles(robot))
-    positions[-1] = positions[0]
-    motors = robot.motors
-    return _PulseTable(ticks, positions, dt_ticks, servo, tuple(m.name for m in motors), tuple(m.axis for m in motors))
-
-
-build_pulse_table: Callable[..., Any] = _build_pulse_table
-pulses_to_angles: Callable[[Robot, np.ndarray], np.ndarray] = _pulses_to_angles
-
-
 # ----------------------------------------------------------------------------- commands
 
 
@@ -117,7 +66,7 @@ def joint_names(robot: Robot) -> tuple[str, ...]:
     return tuple(f"{leg.name}.{j}" for leg in robot.legs for j in ("hip", "knee"))
 
 
-def interpolate_table(table: Any, ticks: np.ndarray) -> np.ndarray:
+def interpolate_table(table: PulseTable, ticks: np.ndarray) -> np.ndarray:
     """Pulse positions at servo ``ticks`` (any count, the table repeats every cycle), shape (n, n_axes).
 
     Linear interpolation between rows, as ``MOVE_PTABS(dt_ticks, row)`` moves: at
@@ -136,7 +85,7 @@ def interpolate_table(table: Any, ticks: np.ndarray) -> np.ndarray:
     return p[row] + (p[row + 1] - p[row]) * frac
 
 
-def servo_commands(robot: Robot, table: Any, ticks: np.ndarray) -> np.ndarray:
+def servo_commands(robot: Robot, table: PulseTable, ticks: np.ndarray) -> np.ndarray:
     """Joint angle commands (rad) at servo ``ticks``: shape (n, 8) in :func:`joint_names` order.
 
     Pulses (interpolated) -> crank angles (``pulses_to_angles``) -> joint angles
@@ -224,10 +173,13 @@ def build_mjcf(robot: Robot, friction: float | None = None) -> str:
           <site name="{n}.foot" pos="{_f(s * l2)} 0 0" size="{_f(r_foot * 1.5)}"/>
         </body>
       </body>""")
+    # a PD servo on the error: torque = kp (q_cmd - q) + kv (qdot_cmd - qdot), clamped.  MuJoCo's affine
+    # actuator gives gain·ctrl + bias1·q + bias2·qdot, so ctrl = q_cmd + (kv/kp)·qdot_cmd (see actuator_controls)
     actuators = "".join(
         f"""
-    <position name="{n}" joint="{n}" kp="{_f(ph.kp)}" kv="{_f(ph.kv)}"
-              forcelimited="true" forcerange="{_f(-ph.torque_limit_nm)} {_f(ph.torque_limit_nm)}"/>"""
+    <general name="{n}" joint="{n}" gaintype="fixed" gainprm="{_f(ph.kp)}" biastype="affine"
+             biasprm="0 {_f(-ph.kp)} {_f(-ph.kv)}" forcelimited="true"
+             forcerange="{_f(-ph.torque_limit_nm)} {_f(ph.torque_limit_nm)}"/>"""
         for n in joint_names(robot)
     )
     sensors = ['    <framepos name="body.pos" objtype="site" objname="body"/>',
@@ -249,7 +201,7 @@ def build_mjcf(robot: Robot, friction: float | None = None) -> str:
           friction="{fr}" rgba="0.8 0.8 0.8 1"/>
     <body name="body" pos="0 0 1">
       <freejoint name="root"/>
-      <geom name="body" type="box" size="{_f(body.length_mm * MM / 2)} {_f(body.width_mm * MM / 2)} {_f(body.height_mm * MM / 2)}"
+      <geom name="body" type="box" pos="{_f(ph.com_offset_mm * MM)} 0 0" size="{_f(body.length_mm * MM / 2)} {_f(body.width_mm * MM / 2)} {_f(body.height_mm * MM / 2)}"
             mass="{_f(body_box_mass_kg(robot))}" contype="2" conaffinity="1" rgba="0.6 0.6 0.6 1"/>
       <site name="body" pos="0 0 0" size="0.01"/>{''.join(legs_xml)}
     </body>
@@ -276,3 +228,332 @@ def initial_qpos(robot: Robot, model: mujoco.MjModel, joints: np.ndarray, cleara
     for i, name in enumerate(joint_names(robot)):
         q[model.jnt_qposadr[model.joint(name).id]] = joints[i]
     return q
+
+
+# ----------------------------------------------------------------------------- simulation
+
+
+@dataclass(frozen=True)
+class SensorLayout:
+    """Offsets of the sensors in ``mjData.sensordata``."""
+
+    body_pos: int
+    body_quat: int
+    foot_pos: tuple[int, ...]
+    foot_vel: tuple[int, ...]
+    foot_angvel: tuple[int, ...]
+    foot_touch: tuple[int, ...]
+    joint_q: tuple[int, ...]
+
+
+def sensor_layout(robot: Robot, model: mujoco.MjModel) -> SensorLayout:
+    adr = lambda name: int(model.sensor_adr[model.sensor(name).id])  # noqa: E731
+    legs = [leg.name for leg in robot.legs]
+    return SensorLayout(
+        adr("body.pos"), adr("body.quat"),
+        tuple(adr(f"{n}.foot.pos") for n in legs), tuple(adr(f"{n}.foot.vel") for n in legs),
+        tuple(adr(f"{n}.foot.angvel") for n in legs), tuple(adr(f"{n}.foot.touch") for n in legs),
+        tuple(adr(f"{n}.q") for n in joint_names(robot)),
+    )
+
+
+def initial_state(model: mujoco.MjModel, qpos0: np.ndarray) -> np.ndarray:
+    """Full physics state (``mjSTATE_FULLPHYSICS``) at rest at ``qpos0``."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos0
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    return state
+
+
+def actuator_controls(robot: Robot, commands: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    """Actuator inputs for joint angle ``commands`` (rad) and their rates ``velocities`` (rad/s).
+
+    The servo law is ``kp (q_cmd - q) + kv (qdot_cmd - qdot)``: a drive that follows
+    the pulse train's position and speed.  MuJoCo's affine actuator computes
+    ``kp·ctrl - kp·q - kv·qdot``, hence ``ctrl = q_cmd + (kv/kp)·qdot_cmd``.
+    """
+    ph = robot.physics
+    return np.asarray(commands, dtype=float) + (ph.kv / ph.kp) * np.asarray(velocities, dtype=float)
+
+
+def simulate(
+    model: mujoco.MjModel, qpos0: np.ndarray, controls: np.ndarray, steps_per_tick: int = 1, threads: int = 1
+) -> np.ndarray:
+    """Step ``model`` from rest at ``qpos0``; ``controls[..., k, :]`` (:func:`actuator_controls`) is held for servo tick ``k``.
+
+    ``controls`` is (ticks, nu) or a batch (nbatch, ticks, nu) of runs (``qpos0`` then
+    (nq,) for all or (nbatch, nq)), stepped on up to ``threads`` threads (``mujoco.rollout``).  Returns the
+    sensor data after every physics step, (ticks·steps_per_tick, nsensordata), or with
+    a leading batch axis.
+    """
+    from mujoco import rollout
+
+    batch = np.asarray(controls, dtype=np.float64)
+    single = batch.ndim == 2
+    if single:
+        batch = batch[None]
+    control = np.repeat(batch, steps_per_tick, axis=1) if steps_per_tick > 1 else batch
+    nthread = max(1, min(int(threads), control.shape[0]))
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    q0 = np.asarray(qpos0, dtype=np.float64).reshape(-1, model.nq)
+    state0 = np.stack([initial_state(model, q) for q in q0])
+    _, sensordata = rollout.rollout(model, datas if nthread > 1 else datas[0], state0, np.ascontiguousarray(control))
+    return sensordata[0] if single else sensordata
+
+
+def roll_pitch_deg(quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roll (about x) and pitch (about y, positive nose down) of unit quaternions ``(w, x, y, z)`` (n, 4), degrees."""
+    w, x, y, z = np.asarray(quat, dtype=float).T
+    roll = np.degrees(np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)))
+    pitch = np.degrees(np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0)))
+    return roll, pitch
+
+
+@dataclass(frozen=True)
+class Step:
+    """One commanded stance of one foot: when it ran and how far the foot slid on the floor."""
+
+    leg: str
+    start_s: float  #: start of the commanded stance, s from the start of the walk
+    slip_mm: float  #: sliding path length of the contact point while in contact, mm
+    net_slip_mm: float  #: straight-line distance the contact point slid, mm
+    contact_fraction: float  #: share of the stance with the foot in contact
+
+
+@dataclass(frozen=True)
+class PhysicsResult:
+    """What :func:`run_physics` measured.  Lengths mm, angles degrees, times s."""
+
+    trajectory: str
+    seconds: float
+    displacement_mm: float  #: forward body displacement over the walk
+    predicted_no_slip_mm: float  #: S/(duty·T)·seconds (math.md §5)
+    paper_mm: float  #: the paper's quoted 50 mm/s · seconds
+    mean_slip_mm_per_step: float  #: mean of :attr:`Step.slip_mm` over the complete stances
+    body_height_range_mm: float  #: max - min hip-plane height after the settle time
+    pitch_range_deg: float
+    roll_range_deg: float
+    fell: bool
+    friction: float
+    gait: str
+    mean_net_slip_mm_per_step: float
+    scuff_mm_per_cycle: float  #: per foot and cycle: sliding while in contact outside the commanded stance
+    body_height_mean_mm: float
+    max_tracking_error_deg: float  #: largest |joint angle - command| during the walk
+    steps: tuple[Step, ...] = ()
+    time_s: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)  #: series sample times
+    displacement_series_mm: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    assumptions: tuple[tuple[str, Any], ...] = ()
+
+    def to_dict(self, series: bool = False) -> dict[str, Any]:
+        """JSON-ready dict: the figures, the assumptions, the steps; the time series only if ``series``."""
+        d: dict[str, Any] = {
+            k: getattr(self, k)
+            for k in (
+                "trajectory", "seconds", "displacement_mm", "predicted_no_slip_mm", "paper_mm",
+                "mean_slip_mm_per_step", "body_height_range_mm", "pitch_range_deg", "roll_range_deg", "fell",
+                "friction", "gait", "mean_net_slip_mm_per_step", "scuff_mm_per_cycle", "body_height_mean_mm",
+                "max_tracking_error_deg",
+            )
+        }
+        d["steps"] = [vars(s).copy() for s in self.steps]
+        d["assumptions"] = {k: v for k, v in self.assumptions}
+        if series:
+            d["time_s"] = self.time_s.tolist()
+            d["displacement_series_mm"] = self.displacement_series_mm.tolist()
+        return d
+
+
+def assumptions(robot: Robot, friction: float | None = None) -> tuple[tuple[str, Any], ...]:
+    """Every setting of the model that the paper does not give, as (key, value in force).
+
+    All ``physics.*`` settings (``friction`` as overridden), then :data:`MODEL_CHOICES`
+    and the measurement thresholds.
+    """
+    ph = robot.physics
+    out: list[tuple[str, Any]] = [(f"physics.{f.name}", getattr(ph, f.name)) for f in fields(ph)]
+    if friction is not None:
+        out = [(k, float(friction) if k == "physics.friction" else v) for k, v in out]
+    out += list(MODEL_CHOICES)
+    out += [
+        ("measure.contact_threshold_n", CONTACT_THRESHOLD_N),
+        ("measure.fell", f"hip height < {FELL_HEIGHT_FRACTION:g}*h1 or |roll| or |pitch| > {FELL_TILT_DEG:g} deg"),
+    ]
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class WalkPlan:
+    """What the physics walks: the pulse table and the joint command of every servo tick."""
+
+    kind: str
+    params: TrajectoryParams
+    gait: Gait
+    table: PulseTable
+    ticks: np.ndarray  #: table tick of every servo tick: ``settle_ticks`` zeros, then 0, 1, 2, ...
+    commands: np.ndarray  #: (len(ticks), 8) joint angles, rad, :func:`joint_names` order
+    velocities: np.ndarray  #: (len(ticks), 8) rate of the commands over each servo tick, rad/s
+    settle_ticks: int
+    seconds: float
+
+
+def plan_walk(
+    robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, seconds: float = 10.0, *,
+    settle_s: float = 0.5, dt: float = 0.01,
+) -> WalkPlan:
+    """The pulse table of ``kind`` and its servo-tick joint commands: hold row 0 for ``settle_s``, then walk ``seconds``."""
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise ParameterError(f"seconds must be > 0, got {seconds!r}")
+    if not (math.isfinite(settle_s) and settle_s >= 0):
+        raise ParameterError(f"settle time must be >= 0, got {settle_s!r}")
+    servo = robot.controller.servo_period_s
+    table = build_pulse_table(robot, make(kind, params), gait, dt)
+    settle_ticks = int(round(settle_s / servo))
+    walk_ticks = int(round(seconds / servo))
+    ticks = np.concatenate([np.zeros(settle_ticks, dtype=np.int64), np.arange(walk_ticks, dtype=np.int64)])
+    moving = np.concatenate([np.zeros(settle_ticks, dtype=np.int64), np.ones(walk_ticks, dtype=np.int64)])
+    commands = servo_commands(robot, table, ticks)
+    velocities = (servo_commands(robot, table, ticks + moving) - commands) / servo
+    return WalkPlan(kind, params, gait, table, ticks, commands, velocities, settle_ticks, walk_ticks * servo)
+
+
+def _steps_per_tick(robot: Robot) -> int:
+    servo, h = robot.controller.servo_period_s, robot.physics.timestep_s
+    n = int(round(servo / h))
+    if n < 1 or abs(n * h - servo) > 1e-12:
+        raise ParameterError(f"physics.timestep_s ({h:g} s) must divide controller.servo_period_s ({servo:g} s)")
+    return n
+
+
+def _friction(robot: Robot, friction: float | None) -> float:
+    mu = robot.physics.friction if friction is None else float(friction)
+    if not (math.isfinite(mu) and mu >= 0):
+        raise ParameterError(f"friction must be >= 0, got {friction!r}")
+    return mu
+
+
+def run_physics(
+    robot: Robot,
+    kind: str,
+    params: TrajectoryParams,
+    gait: Gait,
+    seconds: float = 10.0,
+    friction: float | None = None,
+    *,
+    settle_s: float = 0.5,
+    dt: float = 0.01,
+) -> PhysicsResult:
+    """Walk the robot in MuJoCo on the pulse table of ``kind`` and measure it (see :func:`run_physics_many`)."""
+    return run_physics_many(robot, [kind], params, gait, seconds, friction, settle_s=settle_s, dt=dt)[0]
+
+
+def run_physics_many(
+    robot: Robot,
+    kinds: list[str] | tuple[str, ...],
+    params: TrajectoryParams,
+    gait: Gait,
+    seconds: float = 10.0,
+    friction: float | None = None,
+    *,
+    settle_s: float = 0.5,
+    dt: float = 0.01,
+    threads: int = 2,
+) -> list[PhysicsResult]:
+    """Walk the robot once per trajectory kind (in parallel on ``threads`` threads) and measure each walk.
+
+    The command holds the table's first row for ``settle_s`` (the robot settles on
+    its feet), then plays the table for ``seconds`` of walking; time 0 of every
+    figure is the start of the walk, and every range is taken over the walk.
+    ``dt`` is the table's row period (s).
+
+    Slip: the contact point is the material point of the foot sphere at the floor
+    (centre - r·z), so the sphere rolling on the floor is not slip.  A foot is in
+    contact while its normal force exceeds :data:`CONTACT_THRESHOLD_N`.  Per
+    commanded stance, ``slip_mm`` is the horizontal path length the contact point
+    slid while in contact, ``net_slip_mm`` the length of its net horizontal slide.
+    Only stances wholly inside the walk count.  Sliding in contact outside the
+    commanded stance (a swing foot scuffing the floor) is ``scuff_mm_per_cycle``.
+    """
+    mu = _friction(robot, friction)
+    steps_per_tick = _steps_per_tick(robot)
+    plans = [plan_walk(robot, k, params, gait, seconds, settle_s=settle_s, dt=dt) for k in kinds]
+    if not plans:
+        return []
+    model = build_model(robot, mu)
+    lay = sensor_layout(robot, model)
+    q0 = np.stack([initial_qpos(robot, model, p.commands[0]) for p in plans])
+    controls = np.stack([actuator_controls(robot, p.commands, p.velocities) for p in plans])
+    sd = simulate(model, q0, controls, steps_per_tick, threads)
+    return [_measure(robot, p, sd[i], lay, steps_per_tick, mu) for i, p in enumerate(plans)]
+
+
+def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, steps_per_tick: int, mu: float,
+             series_dt: float = 0.01) -> PhysicsResult:
+    """Figures of one walk from its sensor data (one row per physics step)."""
+    ph, params, gait, seconds = robot.physics, plan.params, plan.gait, plan.seconds
+    h = ph.timestep_s
+    first = plan.settle_ticks * steps_per_tick
+    walk = sd[first:]
+    n = walk.shape[0]
+    t = (np.arange(n) + 1) * h  # the state after each step
+    x0 = sd[first - 1, lay.body_pos] if first else 0.0
+    bx = (walk[:, lay.body_pos] - x0) / MM
+    bz = walk[:, lay.body_pos + 2] / MM
+    roll, pitch = roll_pitch_deg(walk[:, lay.body_quat:lay.body_quat + 4])
+    fell = (bz < FELL_HEIGHT_FRACTION * robot.leg.h1) | (np.abs(roll) > FELL_TILT_DEG) | (np.abs(pitch) > FELL_TILT_DEG)
+
+    walk_cmd = np.repeat(plan.commands[plan.settle_ticks:], steps_per_tick, axis=0)
+    tracking = float(np.degrees(np.abs(walk[:, list(lay.joint_q)] - walk_cmd).max()))
+
+    period, tsw, tst = params.period, params.t_swing, params.t_stance
+    r = ph.foot_radius_mm * MM
+    tm = t - h / 2  # middle of each step
+    steps: list[Step] = []
+    scuff_total = 0.0
+    for i, leg in enumerate(robot.legs):
+        v = walk[:, lay.foot_vel[i]:lay.foot_vel[i] + 3]
+        w = walk[:, lay.foot_angvel[i]:lay.foot_angvel[i] + 3]
+        sx = v[:, 0] - r * w[:, 1]  # velocity of the material point at the floor, v + w x (-r z)
+        sy = v[:, 1] + r * w[:, 0]
+        contact = walk[:, lay.foot_touch[i]] > CONTACT_THRESHOLD_N
+        slid = np.hypot(sx, sy) * h / MM  # mm slid during each step
+        stance = leg_times(tm, gait.offset(leg.name), period) >= tsw
+        scuff_total += float(slid[contact & ~stance].sum())
+        offset = gait.offset(leg.name) * period
+        k = math.ceil(-(offset + tsw) / period - 1e-9)
+        while (start := offset + tsw + k * period) + tst <= seconds + 1e-9:
+            k += 1
+            sel = (tm >= start) & (tm < start + tst)
+            c = sel & contact
+            dx, dy = float(sx[c].sum() * h / MM), float(sy[c].sum() * h / MM)
+            steps.append(Step(leg.name, round(start, 9), float(slid[c].sum()), math.hypot(dx, dy),
+                              float(c.sum() / max(1, int(sel.sum())))))
+    steps.sort(key=lambda s: (s.start_s, s.leg))
+    every = max(1, int(round(series_dt / h)))
+    slips = [s.slip_mm for s in steps]
+    nets = [s.net_slip_mm for s in steps]
+    return PhysicsResult(
+        trajectory=plan.kind,
+        seconds=float(seconds),
+        displacement_mm=float(bx[-1]),
+        predicted_no_slip_mm=float(params.step / (params.duty * period) * seconds),
+        paper_mm=float(50.0 * seconds),
+        mean_slip_mm_per_step=float(np.mean(slips)) if slips else float("nan"),
+        body_height_range_mm=float(bz.max() - bz.min()),
+        pitch_range_deg=float(pitch.max() - pitch.min()),
+        roll_range_deg=float(roll.max() - roll.min()),
+        fell=bool(fell.any()),
+        friction=mu,
+        gait=gait.name,
+        mean_net_slip_mm_per_step=float(np.mean(nets)) if nets else float("nan"),
+        scuff_mm_per_cycle=float(scuff_total / (len(robot.legs) * seconds / period)),
+        body_height_mean_mm=float(bz.mean()),
+        max_tracking_error_deg=tracking,
+        steps=tuple(steps),
+        time_s=np.concatenate([[0.0], t[every - 1::every]]),
+        displacement_series_mm=np.concatenate([[0.0], bx[every - 1::every]]),
+        assumptions=assumptions(robot, mu),
+    )

@@ -162,7 +162,7 @@ def _fig_paths(params: TrajectoryParams) -> Figure:
     ax.set_xlabel("x, forward (mm)")
     ax.set_ylabel("foot height above ground (mm)")
     ax.set_title(f"Foot paths over one cycle ({_describe(params)})")
-    ax.legend(loc="upper right")
+    ax.legend(loc="lower center", ncol=3)
     return fig
 
 
@@ -170,7 +170,7 @@ def _fig_time(params: TrajectoryParams, what: str) -> Figure:
     spec = {
         "displacement": ("Foot displacement", ("x", "x (mm)"), ("y", "height above ground (mm)")),
         "velocity": ("Foot velocity", ("vx", "vx (mm/s)"), ("vy", "vy (mm/s)")),
-        "acceleration": ("Foot acceleration (knots sampled from both sides)",
+        "acceleration": ("Foot acceleration, knots from both sides",
                          ("ax", "ax (mm/s²)"), ("ay", "ay (mm/s²)")),
     }[what]
     title, (fx, lx), (fy, ly) = spec
@@ -189,7 +189,7 @@ def _fig_time(params: TrajectoryParams, what: str) -> Figure:
     top.set_ylabel(lx)
     bottom.set_ylabel(ly)
     bottom.set_xlabel("time in cycle t (s)")
-    fig.legend(*top.get_legend_handles_labels(), loc="outside upper center", ncol=4)
+    fig.legend(*top.get_legend_handles_labels(), loc="outside lower center", ncol=4)
     return fig
 
 
@@ -213,7 +213,7 @@ def _fig_joints(params: TrajectoryParams, robot: Robot, rates: bool) -> Figure:
     top.set_ylabel(f"{names[0]} ({unit})")
     bottom.set_ylabel(f"{names[1]} ({unit})")
     bottom.set_xlabel("time in cycle t (s)")
-    fig.legend(*top.get_legend_handles_labels(), loc="outside upper center", ncol=4)
+    fig.legend(*top.get_legend_handles_labels(), loc="outside lower center", ncol=4)
     return fig
 
 

@@ -86,7 +86,8 @@ class PulseTable:
         """CSV text: header ``tick,axis0,...`` (axisN = axis number N), integer rows, LF line ends."""
         header = ",".join(["tick", *(f"axis{a}" for a in self.axes)])
         data = np.column_stack([self.ticks, self.positions]).astype(np.int64)
-        lines = [header, *(",".join(map(str, row)) for row in data.tolist())]
+        row = ",".join(["%d"] * data.shape[1])
+        lines = [header, *(row % tuple(r) for r in data.tolist())]
         return "\n".join(lines) + "\n"
 
     @property
@@ -229,7 +230,7 @@ def cycle_rows(period: float, dt_ticks: int, servo_period: float) -> int:
 
 def positions_at(robot: Robot, trajectory: Trajectory, gait: Gait, t: np.ndarray) -> np.ndarray:
     """Absolute pulse positions (int64, (n, axes) by axis number) at times ``t`` (s)."""
-    track = gait_track(robot, trajectory, gait, np.asarray(t, dtype=float))
+    track = gait_track(robot, trajectory, gait, np.asarray(t, dtype=float), derivatives=False)
     return angles_to_pulses(robot, track.motor_angles(robot))
 
 

@@ -134,13 +134,14 @@ class Physics:
     thigh_mass_kg: float = 1.5
     shank_mass_kg: float = 0.5
     foot_radius_mm: float = 15.0
-    kp: float = 800.0  #: position gain, N·m/rad
-    kv: float = 20.0  #: damping, N·m·s/rad
+    kp: float = 3000.0  #: position gain, N·m/rad
+    kv: float = 50.0  #: damping, N·m·s/rad
     torque_limit_nm: float = 120.0
     friction: float = 0.8
     timestep_s: float = 0.001
     link_radius_mm: float = 20.0  #: radius of the thigh and shank capsules (inertia only)
     armature_kgm2: float = 0.01  #: reflected rotor inertia of each joint drive, kg·m²
+    com_offset_mm: float = 0.0  #: body box (centre of mass) ahead of the hips' centre, mm
 
 
 @dataclass(frozen=True)
@@ -244,6 +245,7 @@ DEFAULT_ASSUMED: tuple[str, ...] = (
     "physics.torque_limit_nm",
     "physics.link_radius_mm",
     "physics.armature_kgm2",
+    "physics.com_offset_mm",
 )
 
 

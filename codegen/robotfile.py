@@ -47,6 +47,7 @@ COMMENTS: dict[str, str] = {
     "physics.timestep_s": "MuJoCo time step, s",
     "physics.link_radius_mm": "radius of the thigh and shank capsules (inertia only), mm",
     "physics.armature_kgm2": "reflected rotor inertia of each joint drive, kg*m^2",
+    "physics.com_offset_mm": "body centre of mass ahead of the hips' centre, mm",
     "motors.pulses_per_rev": "pulses per motor revolution",
     "motors.gear": "motor turns per crank turn",
     "motors.max_pulse_hz": "highest pulse rate the drive accepts, pulses/s",

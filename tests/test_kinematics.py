@@ -107,3 +107,9 @@ def test_point_beyond_the_linkage_range_is_refused(robot):
 def test_ik_never_returns_nan_for_unreachable(robot):
     with pytest.raises(UnreachableError):
         ik(np.array([np.nan]), np.array([-300.0]), robot.leg)
+
+
+def test_swing_past_the_crank_dead_point_is_refused(robot):
+    # the thigh crank is invertible only while cos(beta) > a/b, |beta| < 47.5 deg
+    with pytest.raises(UnreachableError, match=r"thigh swing 50 deg for leg LF, t=0.5 s passes the linkage's dead point \(\|swing\| < 47.49 deg\)"):
+        linkage_forward(np.radians([-70.0]), np.radians([60.0]), robot.linkage, robot.leg, leg="LF", t=np.array([0.5]))

@@ -200,13 +200,12 @@ class Wire:
                     self.on_reset()
             if f.cut_after is not None and not self.cut_done and self.bytes_from_host >= f.cut_after:
                 self.cut_done = True
-                self.cut = True
-                self.rx.clear()
+                self.cut = True  # bytes already on the line still arrive; nothing more does
                 self.tx.clear()
                 return
 
     def to_controller(self, now: float) -> bytes:
-        return b"" if self.cut else self.rx.pop_due(now)
+        return self.rx.pop_due(now)
 
     # -- controller side
     def from_controller(self, data: bytes, now: float) -> None:

@@ -2,8 +2,8 @@
 
 A frame on the wire is ``BODY*CCCC\\n`` where ``CCCC`` is the CRC-16/CCITT-FALSE
 (``binascii.crc_hqx(BODY, 0xFFFF)``) of ``BODY`` in four upper-case hex digits.
-``BODY`` never contains a raw CR, LF or other control byte (they are escaped as
-``\\r``, ``\\n``, ``\\xHH``; a backslash is ``\\\\``), so a receiver finds frame
+``BODY`` never contains a raw CR, LF or other control byte except TAB (they are
+escaped as ``\\m`` for CRLF, ``\\r``, ``\\n``, ``\\xHH``; a backslash is ``\\\\``), so a receiver finds frame
 boundaries by splitting on LF (or CR) and resynchronises after any garbage.
 See docs/protocol.md for the frame types.
 """
@@ -26,10 +26,12 @@ def crc16(data: bytes) -> int:
     return binascii.crc_hqx(data, 0xFFFF)
 
 
-_ESC_RE = re.compile(rb"[\x00-\x1f\x7f\\]")
+_ESC_RE = re.compile(rb"\r\n|[\x00-\x1f\x7f\\]")
 
 
 def _esc(m: re.Match[bytes]) -> bytes:
+    if len(m.group(0)) == 2:
+        return b"\\m"  # CRLF, the Windows line end, in two characters
     b = m.group(0)[0]
     if b == 0x5C:
         return b"\\\\"
@@ -47,7 +49,7 @@ def escape(data: bytes) -> bytes:
     return _ESC_RE.sub(_esc, data)
 
 
-_UNESC_RE = re.compile(rb"\\(\\|n|r|x[0-9A-Fa-f]{2})")
+_UNESC_RE = re.compile(rb"\\(\\|n|r|m|x[0-9A-Fa-f]{2})")
 
 
 def _unesc(m: re.Match[bytes]) -> bytes:
@@ -58,6 +60,8 @@ def _unesc(m: re.Match[bytes]) -> bytes:
         return b"\n"
     if s == b"r":
         return b"\r"
+    if s == b"m":
+        return b"\r\n"
     return bytes([int(s[1:], 16)])
 
 

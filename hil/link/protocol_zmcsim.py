@@ -8,7 +8,10 @@ The port's ``baudrate`` is compared with the simulator's ``baud`` (a mismatch ga
 
 from __future__ import annotations
 
+import array
+import fcntl
 import socket
+import termios
 
 from serial.serialutil import SerialException
 from serial.urlhandler import protocol_socket
@@ -27,7 +30,7 @@ class Serial(protocol_socket.Serial):
             raise SerialException("Port is already open.")
         try:
             self._sim = _sim.from_url(self.portstr)
-        except (ValueError, OSError) as exc:
+        except Exception as exc:  # bad URL, unreadable program, controller missing
             raise SerialException(f"could not open port {self.portstr}: {exc}") from None
         try:
             self._socket = self._sim.attach(peer_baud=lambda: self._baudrate)
@@ -36,6 +39,15 @@ class Serial(protocol_socket.Serial):
         self._socket.setblocking(False)
         self.is_open = True
         self.reset_input_buffer()
+
+    @property
+    def in_waiting(self) -> int:
+        """Bytes waiting to be read (FIONREAD on the socket, so readers need not poll byte by byte)."""
+        if not self.is_open or self._socket is None:
+            return 0
+        buf = array.array("i", [0])
+        fcntl.ioctl(self._socket.fileno(), termios.FIONREAD, buf)
+        return int(buf[0])
 
     def from_url(self, url: str):  # pragma: no cover - pyserial API
         return _sim.from_url(url)

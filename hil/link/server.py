@@ -33,7 +33,6 @@ from typing import Any, Callable
 
 from .faults import FaultConfig, Wire
 from .frames import PROTOCOL, Frame, decode_frame, encode_frame, escape, hexint, unescape
-from .modbus_map import DEFAULT_MAP, ModbusMap
 from .modbus_slave import ModbusSlave, RegisterContext
 from .protocol import ERROR_TEXT, MAX_PROGRAM_BYTES, MAX_SEGMENT, MAX_STAGED, UID_LEN, ErrorCode
 
@@ -84,12 +83,13 @@ class LinkServer:
     """Controller side of ZGL/1 and the Modbus RTU slave, over one SimulatedController.
 
     ``speed``: simulated seconds per wall second while a program runs (1.0 = real time).
+    ``unit``: Modbus slave address answered (requests to other addresses are ignored).
     ``idle_gap``: seconds of silence after which a partial binary (non-text) input line is
     discarded (Modbus RTU resynchronisation; set from the baud rate by the transports).
     """
 
     def __init__(self, controller: Any = None, *, speed: float = 1.0,
-                 modbus_map: ModbusMap = DEFAULT_MAP, faults: FaultConfig | None = None,
+                 unit: int = 1, faults: FaultConfig | None = None,
                  filename: str = "<upload>", idle_gap: float = 0.05,
                  max_step: float = 0.25) -> None:
         if controller is None:
@@ -97,7 +97,7 @@ class LinkServer:
             controller = SimulatedController()
         self.c = controller
         self.speed = float(speed)
-        self.map = modbus_map
+        self.unit = unit
         self.filename = filename
         self.idle_gap = idle_gap
         self.max_step = max_step
@@ -114,7 +114,7 @@ class LinkServer:
         self._running = False
         self.stats = {"frames": 0, "bad_frames": 0, "naks": 0, "commits": 0, "refused": 0}
         self.regflip = faults.regflip if faults else None
-        self.context = RegisterContext(lambda: self.c.modbus_regs, unit=modbus_map.unit,
+        self.context = RegisterContext(lambda: self.c.modbus_regs, unit=unit,
                                        on_write=self._on_reg_write)
         self.modbus = ModbusSlave(self.context)
 
@@ -212,7 +212,7 @@ class LinkServer:
                     continue
                 m = _TERM.search(rx)
                 if m is None:
-                    if len(rx) > 2 * MAX_SEGMENT + 64:
+                    if len(rx) > 4 * MAX_SEGMENT + 64:
                         del rx[:]
                         out += self._nak(ErrorCode.BAD_FRAME)
                     break
@@ -346,8 +346,7 @@ class LinkServer:
         BasicError = _basic_error()
         try:
             self.c.load(source, filename=self.filename)
-        except BasicError as exc:
-            self._restore()
+        except BasicError as exc:  # the controller keeps the previous program loaded, untouched
             return self._err(tag, ErrorCode.COMPILE, str(exc))
         self.committed, self.committed_sha = data, actual
         self.autorun = False
@@ -355,13 +354,6 @@ class LinkServer:
         self.conn.active = None
         self.stats["commits"] += 1
         return self._ok(tag, actual.encode())
-
-    def _restore(self) -> None:
-        if self.committed is not None:
-            try:
-                self.c.load(self.committed.decode("utf-8"), filename=self.filename)
-            except Exception:  # pragma: no cover
-                pass
 
     def _req_X(self, tag: bytes, rest: bytes, now: float) -> bytes:
         cmd = unescape(rest).decode("utf-8", "replace").strip()
@@ -687,3 +679,15 @@ class InProcessSim(_Endpoint):
         finally:
             sock.close()
             self.server.connection_lost()
+
+
+def default_player() -> str:
+    """The resident Modbus ``player`` program for the default robot (rendered by codegen)."""
+    from codegen.gait import get_gait
+    from codegen.render import generate
+    from codegen.robot import default_robot
+    from codegen.trajectory import TrajectoryParams
+
+    robot = default_robot()
+    return generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),
+                    template="player").bas

@@ -1,0 +1,370 @@
+"""ZMC432 Basic programs rendered from Jinja templates, with their pulse table and manifest.
+
+:func:`generate` computes everything (pulse table, checks, every line of the
+``TABLE`` block, header values) and renders one of :data:`TEMPLATES`; the
+templates hold layout only.  Nothing is written here: the CLI writes the
+:meth:`GeneratedProgram.files` it gets back, all at once and atomically.
+
+Generated ``.bas`` text is ASCII with CRLF line ends (the ZDevelop habit);
+the ``.pulses.csv`` and ``.manifest.json`` use LF.  No timestamps: the same
+inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .errors import ParameterError
+from .gait import Gait
+from .modbus_map import DEFAULT_MAP, ModbusMap
+from .pulses import (
+    VIOLATION_KINDS, PulseTable, Violation, axis_peaks, build_pulse_table, check_table, raise_on_violations,
+    rest_pulses,
+)
+from .robot import LEG_NAMES, Robot
+from .templating import fmt_number, render
+from .trajectory import TrajectoryParams, make
+
+#: Template name (CLI ``--template``) to file under ``templates/``.
+TEMPLATES: dict[str, str] = {
+    "trot": "trot.bas.j2",
+    "single-leg": "single-leg.bas.j2",
+    "player": "player.bas.j2",
+}
+
+#: Task number of the main program (**assumed**: ZDevelop starts the auto-run file as task 0).
+MAIN_TASK = 0
+#: Task number of the emergency-stop watcher started with ``RUNTASK``.
+WATCH_TASK = 1
+#: Units of the trajectory parameters, for the program header.
+_UNITS = {
+    "step": "mm", "lift": "mm", "period": "s", "duty": "", "backswing": "mm", "retraction": "mm",
+    "a1": "mm/s^2", "a2": "mm/s^2", "b1": "mm/s^2", "h1": "mm",
+}
+
+
+@dataclass(frozen=True)
+class GeneratedProgram:
+    """Everything one ``generate`` produces, computed before anything is written.
+
+    ``bas`` is the program text (CRLF, ASCII), ``table`` the pulse table it
+    encodes (for ``single-leg`` only that leg's two axes), ``manifest`` a
+    JSON-ready dict, ``summary`` the text ``--dry-run`` prints, ``violations``
+    the broken limits (empty when every check passed).
+    """
+
+    template: str
+    bas: str
+    table: PulseTable
+    manifest: dict[str, Any]
+    summary: str
+    violations: tuple[Violation, ...] = ()
+    allow_violations: bool = False
+    peaks: tuple[Any, ...] = field(default=(), repr=False)
+
+    @property
+    def csv(self) -> str:
+        """The pulse table CSV (``tick,axisN,...``)."""
+        return self.table.to_csv()
+
+    @property
+    def manifest_json(self) -> str:
+        """The manifest as stable JSON text: sorted keys, two-space indent, LF, trailing newline."""
+        return json.dumps(self.manifest, sort_keys=True, indent=2, ensure_ascii=True) + "\n"
+
+    def check_allowed(self) -> None:
+        """Raise :class:`~codegen.errors.ViolationError` if a limit is broken and violations are not allowed."""
+        if not self.allow_violations:
+            raise_on_violations(list(self.violations))
+
+    def files(self, output: str | Path) -> dict[Path, str]:
+        """The three output files for ``-o out/NAME.bas``: NAME.bas, NAME.pulses.csv, NAME.manifest.json."""
+        base = output_base(output)
+        return {
+            base.with_name(base.name + ".bas"): self.bas,
+            base.with_name(base.name + ".pulses.csv"): self.csv,
+            base.with_name(base.name + ".manifest.json"): self.manifest_json,
+        }
+
+
+def output_base(output: str | Path) -> Path:
+    """``out/NAME.bas`` (or ``out/NAME``) to ``out/NAME``."""
+    p = Path(output)
+    if p.name in ("", ".", ".."):
+        raise ParameterError(f"output must name a file such as out/trot.bas, got {str(output)!r}")
+    return p.with_suffix("") if p.suffix.lower() == ".bas" else p
+
+
+# ----------------------------------------------------------------------------- formatting helpers
+
+
+def basic_number(value: float | int) -> str:
+    """A number as Basic source: integers bare, other floats by ``repr``."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"not a number: {value!r}")
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    f = float(value)
+    if f.is_integer() and abs(f) < 1e15:
+        return str(int(f))
+    return repr(f)
+
+
+def comment_safe(text: str) -> str:
+    """Text fit for one Basic comment line: printable ASCII, anything else escaped."""
+    out = text.encode("ascii", "backslashreplace").decode("ascii")
+    return "".join(c if 32 <= ord(c) < 127 else f"\\x{ord(c):02x}" for c in out)
+
+
+def _fmt_value(value: Any) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_fmt_value(v) for v in value) + "]"
+    if isinstance(value, (bool, int, float)):
+        return fmt_number(value)
+    return comment_safe(str(value))
+
+
+def table_lines(values: np.ndarray, start: int, max_chars: int) -> list[str]:
+    """``TABLE(index,v,v,...)`` statements holding ``values`` from ``start`` on, each at most ``max_chars`` long."""
+    vals = list(map(str, np.asarray(values, dtype=np.int64).ravel().tolist()))
+    # cum[k] = characters of ",v0,v1,...,v(k-1)"; a line from i to j costs len(head) + cum[j] - cum[i] + 1
+    cum = np.concatenate([[0], np.cumsum(np.fromiter(map(len, vals), dtype=np.int64, count=len(vals)) + 1)])
+    lines: list[str] = []
+    i = 0
+    while i < len(vals):
+        head = f"TABLE({start + i}"
+        budget = max_chars - len(head) - 1  # the closing parenthesis
+        j = int(np.searchsorted(cum, cum[i] + budget, side="right")) - 1
+        if j <= i:
+            raise ParameterError(
+                f"controller.table_line_chars={max_chars} is too short for one TABLE entry "
+                f"({len(head) + 2 + len(vals[i])} characters needed)"
+            )
+        lines.append(head + "," + ",".join(vals[i:j]) + ")")
+        i = j
+    return lines
+
+
+def decode_table_lines(text: str) -> dict[int, float]:
+    """Every ``TABLE(start, v, ...)`` statement of a program, as {index: value} (for checks and tests)."""
+    out: dict[int, float] = {}
+    for raw in text.replace("\r\n", "\n").split("\n"):
+        line = raw.strip()
+        if not (line.upper().startswith("TABLE(") and line.endswith(")")):
+            continue
+        parts = [p.strip() for p in line[6:-1].split(",")]
+        if len(parts) < 2:
+            continue
+        start = int(parts[0])
+        for k, v in enumerate(parts[1:]):
+            out[start + k] = float(v)
+    return out
+
+
+def _crlf(text: str) -> str:
+    bas = text.replace("\r\n", "\n").replace("\n", "\r\n")
+    if not bas.isascii():
+        bad = next(c for c in bas if ord(c) > 127)
+        raise ParameterError(f"generated program must be ASCII, found {bad!r}")
+    return bas
+
+
+# ----------------------------------------------------------------------------- generate
+
+
+def _single_leg_gait(duty: float) -> Gait:
+    """The single-leg experiment: every leg at phase 0, so the table starts at lift-off from rest."""
+    return Gait("single-leg", (0.0, 0.0, 0.0, 0.0), duty, "one leg, starting at lift-off")
+
+
+def generate(
+    robot: Robot,
+    kind: str,
+    params: TrajectoryParams,
+    gait: Gait,
+    *,
+    template: str = "trot",
+    cycles: int = 10,
+    dt: float = 0.01,
+    leg: str = "LH",
+    allow_violations: bool = False,
+    strict: bool = True,
+    modbus: ModbusMap = DEFAULT_MAP,
+) -> GeneratedProgram:
+    """Build the pulse table, check it and render ``template`` (``trot``, ``single-leg``, ``player``).
+
+    ``cycles`` is the number of gait cycles the program plays (0 = until the stop
+    input); ``dt`` the sample period, s (whole servo periods).  With ``strict``
+    (the default) a broken limit raises :class:`~codegen.errors.ViolationError`
+    unless ``allow_violations``; ``strict=False`` returns the program with its
+    violations (``--dry-run`` shows them, then calls :meth:`GeneratedProgram.check_allowed`).
+    """
+    if template not in TEMPLATES:
+        raise ParameterError(f"template must be one of {', '.join(TEMPLATES)}, got {template!r}")
+    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 0:
+        raise ParameterError(f"cycles must be an integer >= 0 (0 = until the stop input), got {cycles!r}")
+    if leg not in LEG_NAMES:
+        raise ParameterError(f"leg must be one of {', '.join(LEG_NAMES)}, got {leg!r}")
+    trajectory = make(kind, params)
+    play_gait = _single_leg_gait(params.duty) if template == "single-leg" else gait
+    full = build_pulse_table(robot, trajectory, play_gait, dt)
+    if template == "single-leg":
+        lg = robot.leg_by_name(leg)
+        table = full.select((lg.hip.axis, lg.knee.axis))
+    else:
+        table = full
+    violations = tuple(check_table(robot, table, cycles=max(cycles, 2)))
+    if strict and violations and not allow_violations:
+        raise_on_violations(list(violations))
+
+    by_axis = {m.axis: m for m in robot.motors}
+    motors = [by_axis[a] for a in table.axes]
+    ctl = robot.controller
+    n = len(table.axes)
+    rest_all = dict(zip((m.axis for m in robot.motors), rest_pulses(robot).tolist()))
+    peaks = tuple(axis_peaks(robot, table))
+    csv = table.to_csv()
+    table_sha = _sha(csv)
+    tline = table_lines(table.positions, ctl.table_start, ctl.table_line_chars)
+    values: dict[str, Any] = {
+        "version": __version__,
+        "template_file": TEMPLATES[template],
+        "template_name": template,
+        "trajectory": kind,
+        "trajectory_label": trajectory.label,
+        "params": [(k, fmt_number(v), _UNITS.get(k, "")) for k, v in asdict(params).items()],
+        "gait": gait.name if template != "single-leg" else f"{play_gait.name} (leg {leg} at phase 0, duty {fmt_number(params.duty)})",
+        "gait_offsets": ", ".join(f"{name} {fmt_number(o)}" for name, o in zip(LEG_NAMES, play_gait.offsets)),
+        "gait_duty": fmt_number(play_gait.duty),
+        "robot_name": comment_safe(robot.name),
+        "leg": leg,
+        "axis_names": [(m.axis, m.name, m.direction) for m in motors],
+        "assumed": [(comment_safe(k), _fmt_value(v)) for k, v in robot.assumed_settings()],
+        "sha256": table_sha,
+        "rows": table.rows,
+        "segments": table.rows - 1,
+        "n_axes": n,
+        "dt_ticks": table.dt_ticks,
+        "dt": fmt_number(table.dt),
+        "servo_period": fmt_number(table.servo_period),
+        "cycles": cycles,
+        "allow_violations": allow_violations,
+        "violations": [comment_safe(v.message) for v in violations],
+        "base": ",".join(str(a) for a in table.axes),
+        "atype": ",".join([str(ctl.atype)] * n),
+        "units": ",".join(["1"] * n),
+        "speed": ",".join([basic_number(ctl.approach_speed)] * n),
+        "accel": ",".join([basic_number(ctl.approach_accel)] * n),
+        "rest": ",".join(str(rest_all[a]) for a in table.axes),
+        "first_row": ",".join(str(int(v)) for v in table.positions[0]),
+        "table_start": ctl.table_start,
+        "table_end": ctl.table_start + table.positions.size - 1,
+        "table_lines": tline,
+        "table_line_chars": ctl.table_line_chars,
+        "table_args": ", ".join(["TABLE(zc_i)"] + [f"TABLE(zc_i + {c})" for c in range(1, n)]),
+        "estop_input": ctl.estop_input,
+        "stop_input": ctl.stop_input,
+        "running_output": ctl.running_output,
+        "main_task": MAIN_TASK,
+        "watch_task": WATCH_TASK,
+        "motion_buffer": ctl.motion_buffer,
+    }
+    if template == "player":
+        mm = modbus.as_template_vars()
+        values.update(
+            modbus=mm,
+            row0_args=", ".join(f"MODBUS_LONG({modbus.address(0, c, n)})" for c in range(n)),
+            long_args=", ".join(["MODBUS_LONG(zc_i)"] + [f"MODBUS_LONG(zc_i + {2 * c})" for c in range(1, n)]),
+            row_stride=2 * n,
+            registers_needed=modbus.registers_needed(table.rows, n),
+        )
+    bas = _crlf(render(TEMPLATES[template], **values))
+    manifest = _manifest(robot, kind, params, gait, play_gait, template, cycles, table, leg,
+                         allow_violations, violations, peaks, bas, csv, modbus)
+    summary = _summary(template, kind, gait if template != "single-leg" else play_gait, robot, table, cycles,
+                       bas, tline, ctl.table_line_chars, peaks, violations, allow_violations, leg, table_sha)
+    return GeneratedProgram(template, bas, table, manifest, summary, violations, allow_violations, peaks)
+
+
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _manifest(robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, play_gait: Gait, template: str,
+              cycles: int, table: PulseTable, leg: str, allow: bool, violations: tuple[Violation, ...],
+              peaks: tuple[Any, ...], bas: str, csv: str, modbus: ModbusMap) -> dict[str, Any]:
+    broken = {v.kind for v in violations}
+    manifest: dict[str, Any] = {
+        "tool": {"name": "zmc-gait", "version": __version__},
+        "inputs": {
+            "template": template,
+            "template_file": TEMPLATES[template],
+            "trajectory": kind,
+            "params": asdict(params),
+            "gait": {"name": gait.name, "offsets": list(gait.offsets), "duty": gait.duty},
+            "played_offsets": list(play_gait.offsets),
+            "cycles": cycles,
+            "dt_s": table.dt,
+            "dt_ticks": table.dt_ticks,
+            "leg": leg if template == "single-leg" else None,
+            "allow_violations": allow,
+        },
+        "robot": robot.to_dict(),
+        "assumed": {k: v for k, v in robot.assumed_settings()},
+        "assumed_program": {"main_task": MAIN_TASK, "watch_task": WATCH_TASK},
+        "table": {
+            "rows": table.rows,
+            "axes": list(table.axes),
+            "motors": list(table.motors),
+            "dt_ticks": table.dt_ticks,
+            "servo_period_s": table.servo_period,
+            "cycle_ticks": table.cycle_ticks,
+            "sha256": _sha(csv),
+        },
+        "sha256": {"bas": _sha(bas), "pulses_csv": _sha(csv)},
+        "program": {"lines": bas.count("\r\n"), "bytes": len(bas.encode("ascii"))},
+        "checks": {
+            "passed": not violations,
+            "results": {k: ("violated" if k in broken else "passed") for k in VIOLATION_KINDS},
+            "violations": [asdict(v) for v in violations],
+            "peaks": [asdict(p) for p in peaks],
+        },
+    }
+    if template == "player":
+        manifest["modbus_map"] = asdict(modbus)
+    return manifest
+
+
+def _summary(template: str, kind: str, gait: Gait, robot: Robot, table: PulseTable, cycles: int, bas: str,
+             tline: list[str], max_chars: int, peaks: tuple[Any, ...], violations: tuple[Violation, ...],
+             allow: bool, leg: str, table_sha: str) -> str:
+    lines = [
+        f"template {template}, trajectory {kind}, gait {gait.name}"
+        + (f" (leg {leg})" if template == "single-leg" else "") + f", robot {robot.name}",
+        f"samples: {table.rows - 1} per cycle, dt {fmt_number(table.dt)} s = {table.dt_ticks} servo ticks"
+        f" of {fmt_number(table.servo_period)} s; cycles {cycles if cycles else '0 (until the stop input)'}",
+        f"table: {table.rows} rows x {len(table.axes)} axes = {table.positions.size} entries"
+        f" (closing row included), sha256 {table_sha}",
+        f"program: {bas.count(chr(10))} lines, {len(bas)} bytes; {len(tline)} TABLE lines"
+        f" (longest {max((len(s) for s in tline), default=0)} <= {max_chars} chars)",
+        "axis motor      peak rate / limit (pulses/s)      peak accel / limit (pulses/s^2)   range (pulses)",
+    ]
+    for p in peaks:
+        lines.append(
+            f"{p.axis:>4} {p.motor:<9} {p.peak_rate:>10.0f} / {p.max_pulse_hz:<10.0f} {100 * p.peak_rate / p.max_pulse_hz:5.1f}%"
+            f"   {p.peak_accel:>10.0f} / {p.max_accel:<10.0f} {100 * p.peak_accel / p.max_accel:5.1f}%"
+            f"   {p.min_pulse}..{p.max_pulse}"
+        )
+    if violations:
+        lines.append(f"checks: {len(violations)} violation(s)" + (" (allowed by --allow-violations)" if allow else ""))
+        lines.extend(f"  {v.message}" for v in violations)
+    else:
+        lines.append("checks: passed (" + ", ".join(VIOLATION_KINDS) + ")")
+    return "\n".join(lines) + "\n"

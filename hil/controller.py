@@ -1,0 +1,1499 @@
+"""A simulated Zmotion ZMC432 that runs ZBasic programs in simulated time.
+
+Time model
+----------
+Time advances in servo ticks of ``servo_period`` seconds.  Row ``k`` of the trace
+is DPOS at the end of tick ``k`` (time ``k * servo_period``); row 0 is the state at
+t = 0 before any motion.  At each tick boundary ``k`` the controller, in order,
+(1) applies scripted input changes due at ``k``, (2) lets every task run, in
+task-number order, until it blocks, ends or has used ``statements_per_tick``
+statements; then the motion of tick ``k+1`` is computed.  A move issued at
+boundary ``k`` therefore produces its first position in row ``k+1``, and a
+``MOVE_PT(n, ...)`` issued at ``k`` onto an idle group ends exactly in row ``k+n``.
+
+The simulator never runs the interpreter for ticks in which nothing can happen:
+it jumps straight to the next event (segment end, DELAY expiry, scripted input,
+a task that still has work) and renders the trace for whole segments with
+numpy.  ``WAIT UNTIL`` conditions are classified at compile time: conditions on
+DPOS/MPOS are re-evaluated every tick, conditions on IDLE at every motion event,
+others whenever something that could change them happened (which is exactly
+equivalent to re-evaluating them every tick).
+
+Motion model
+------------
+* One motion buffer per *base axis* (the first axis of the group a move is issued
+  on).  ``buffer_capacity`` counts moves waiting behind the executing one; a move
+  command on a full buffer blocks its task until a slot frees.
+* ``MOVE_PT(n, d...)`` / ``MOVE_PTABS(n, p...)``: exact linear interpolation, at
+  tick ``j`` of ``n``: ``p0*(1-j/n) + p1*(j/n)`` (so the segment end is exactly the
+  target).  Consecutive segments run back to back with no idle tick, with or
+  without ``MERGE``.
+* ``MOVE`` / ``MOVEABS``: trapezoidal (triangular when short) profile on the
+  vector of the move's axes, using SPEED/ACCEL/DECEL of the base axis as vector
+  speed/accel/decel, starting and ending at zero speed; the segment lasts
+  ``ceil(T / servo_period)`` ticks where ``T`` is the continuous profile duration.
+  ``MERGE`` velocity blending of MOVE segments is not modelled.
+* ``MOVE_DELAY(ms)``: a buffered pause of ``round(ms / servo_ms)`` ticks.
+* ``RAPIDSTOP`` / ``CANCEL`` stop instantly (no deceleration ramp): the position
+  of the boundary at which the command runs is held from the next row on.  After
+  ``RAPIDSTOP(2)`` or ``RAPIDSTOP(3)`` the controller is *latched* (setting
+  ``rapidstop_latch``, default True): further moves are discarded until
+  ``DATUM(0)``.  Set ``rapidstop_latch = False`` to let later moves run.
+* MPOS = DPOS (ideal axes); ATYPE, SRAMP and soft limits are stored only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from .zbasic import BasicError, compile_source
+from .zbasic import names as N
+from .zbasic.compiler import Expr, Instr, Program, Unit
+from .zbasic.runtime_math import ENV as _MATH_ENV
+from .zbasic.runtime_math import BasicRuntimeError, format_number
+
+__all__ = ["SimulatedController", "Trace"]
+
+# task states
+_READY, _DELAY, _BUF, _IDLE, _UNTIL, _LOADED, _DEAD = range(7)
+# op return codes (non-negative values are the next pc)
+_RELOAD = -1  # the op changed t.code / t.pc / t.L
+_STOP = -2  # the op blocked or ended the task (t.pc set by the op)
+# move kinds
+_PTABS, _PTREL, _LINABS, _LINREL, _MDELAY = range(5)
+_MOVE_KIND = {"MOVE_PTABS": _PTABS, "MOVE_PT": _PTREL, "MOVEABS": _LINABS, "MOVE": _LINREL, "MOVE_DELAY": _MDELAY}
+
+_DPOS = N.PID["DPOS"]
+_MPOS = N.PID["MPOS"]
+_IDLEP = N.PID["IDLE"]
+_UNITS = N.PID["UNITS"]
+_SPEED = N.PID["SPEED"]
+_ACCEL = N.PID["ACCEL"]
+_DECEL = N.PID["DECEL"]
+
+
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class Trace:
+    """DPOS of every axis at every servo tick.
+
+    Attributes:
+        ticks: int64 (n,), absolute tick numbers of the rows (row k = end of tick k).
+        dpos: float64 (n, axes), demand positions in user units.
+        units: float64 (axes,), UNITS (pulses per user unit) at the end of the run.
+        servo_period: seconds per tick.
+        timed_out: True when ``run`` stopped at ``seconds`` with a task alive or an axis moving.
+        console: PRINT output, one entry per PRINT.
+        estop_tick: boundary tick at which the first RAPIDSTOP ran (rows after it are held), or None.
+        console_ticks: tick at which each console entry was printed.
+        stop_reason: "finished", "timeout", "waiting" (only tasks waiting for inputs were left),
+            "halted" (HALT), or "running" (incremental API).
+    """
+
+    ticks: np.ndarray
+    dpos: np.ndarray
+    units: np.ndarray
+    servo_period: float
+    timed_out: bool = False
+    console: list[str] = field(default_factory=list)
+    estop_tick: int | None = None
+    console_ticks: list[int] = field(default_factory=list)
+    stop_reason: str = "running"
+
+    def pulses(self) -> np.ndarray:
+        """Commanded positions in pulses: ``dpos * units`` (float64, shape (n, axes))."""
+        return self.dpos * self.units
+
+    @property
+    def times(self) -> np.ndarray:
+        """Row times in seconds."""
+        return self.ticks * self.servo_period
+
+    def save(self, path: str) -> None:
+        """Write the trace to a ``.npz`` file (no pickles)."""
+        np.savez(
+            path,
+            ticks=self.ticks,
+            dpos=self.dpos,
+            units=self.units,
+            servo_period=np.float64(self.servo_period),
+            timed_out=np.bool_(self.timed_out),
+            console=np.array(self.console, dtype=str),
+            console_ticks=np.array(self.console_ticks, dtype=np.int64),
+            estop_tick=np.int64(-1 if self.estop_tick is None else self.estop_tick),
+            stop_reason=np.array(self.stop_reason),
+        )
+
+    @classmethod
+    def load(cls, path: str) -> "Trace":
+        """Read a trace written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as z:
+            est = int(z["estop_tick"])
+            return cls(
+                ticks=z["ticks"].astype(np.int64),
+                dpos=z["dpos"].astype(np.float64),
+                units=z["units"].astype(np.float64),
+                servo_period=float(z["servo_period"]),
+                timed_out=bool(z["timed_out"]),
+                console=[str(s) for s in z["console"]],
+                estop_tick=None if est < 0 else est,
+                console_ticks=[int(v) for v in z["console_ticks"]],
+                stop_reason=str(z["stop_reason"]),
+            )
+
+
+class _Queue:
+    """Motion buffer of one base axis."""
+
+    __slots__ = ("key", "pending", "active", "count")
+
+    def __init__(self, key: int) -> None:
+        self.key = key
+        self.pending: deque = deque()
+        self.active: list | None = None  # [kind, s, end, axes, p0, p1, n, logref, prof]
+        self.count: dict[tuple[int, ...], int] = {}  # pending moves per axes tuple
+
+
+class _Task:
+    __slots__ = ("id", "code", "pc", "L", "unit", "stack", "group", "base", "state", "wake", "queue",
+                 "stash", "cond", "cond_dep", "online")
+
+    def __init__(self, tid: int, code: list, unit: Unit, L: list, group: tuple[int, ...]) -> None:
+        self.id = tid
+        self.code = code
+        self.pc = 0
+        self.L = L
+        self.unit = unit
+        self.stack: list[tuple] = []
+        self.group = group
+        self.base = group[0]
+        self.state = _READY
+        self.wake = 0
+        self.queue: _Queue | None = None
+        self.stash: tuple | None = None
+        self.cond: Callable | None = None
+        self.cond_dep = 0
+        self.online = False
+
+
+class _Halt(Exception):
+    pass
+
+
+# ---------------------------------------------------------------------------------------------
+class SimulatedController:
+    """A ZMC432 simulated tick by tick in simulated time.
+
+    Args:
+        axes: number of axes.
+        servo_period: seconds per servo tick (1 ms on the ZMC432).
+        buffer_capacity: motion buffer entries per base axis (moves waiting behind the current one).
+        table_size: number of TABLE entries (float32).
+        n_inputs, n_outputs: digital I/O counts.
+        modbus_regs: number of 16-bit MODBUS_REG registers.
+
+    Settings (attributes, may be changed after construction): ``statements_per_tick`` (1000),
+    ``max_tasks`` (22), ``rapidstop_latch`` (True), ``online_statement_limit`` (100 000).
+    """
+
+    def __init__(self, axes: int = 8, servo_period: float = 0.001, buffer_capacity: int = 128,
+                 table_size: int = 500_000, n_inputs: int = 24, n_outputs: int = 12,
+                 modbus_regs: int = 65536) -> None:
+        if axes < 1:
+            raise ValueError("axes must be >= 1")
+        if not servo_period > 0:
+            raise ValueError("servo_period must be > 0")
+        if buffer_capacity < 1:
+            raise ValueError("buffer_capacity must be >= 1")
+        self.axes = int(axes)
+        self.servo_period = float(servo_period)
+        self.buffer_capacity = int(buffer_capacity)
+        self.table_size = int(table_size)
+        self.n_inputs = int(n_inputs)
+        self.n_outputs = int(n_outputs)
+        self.n_modbus = int(modbus_regs)
+        self.statements_per_tick = 1000
+        self.max_tasks = 22
+        self.rapidstop_latch = True
+        self.online_statement_limit = 100_000
+        self.table = np.zeros(self.table_size, dtype=np.float32)
+        self.modbus_regs = np.zeros(self.n_modbus, dtype=np.uint16)
+        self.inputs = np.zeros(self.n_inputs, dtype=np.int8)
+        self.outputs = np.zeros(self.n_outputs, dtype=np.int8)
+        self.load("", "<empty>")
+
+    # -- public API ----------------------------------------------------------------------------
+    def load(self, source: str, filename: str = "<program>") -> None:
+        """Parse and compile ``source`` and reset the controller (axes, tasks, TABLE, I/O, trace).
+
+        Raises:
+            BasicError: located syntax or semantic error; the previous program stays loaded.
+        """
+        prog = compile_source(source, filename)
+        self._program = prog
+        self._reset()
+        self._units: dict[str, tuple[list, Unit]] = {}
+        self._units[""] = (self._build(prog.main), prog.main)
+        for name, u in prog.subs.items():
+            self._units[name] = (self._build(u), u)
+
+    def start(self) -> None:
+        """Start task 0 (the main program) from the current state."""
+        if 0 in self._tasks:
+            raise BasicError(self._program.filename, 1, 1, "task 0 is already running")
+        code, unit = self._units[""]
+        self._new_task(0, code, unit, [])
+        self._ran_tick = -1
+
+    def advance(self, seconds: float) -> None:
+        """Advance simulated time by ``round(seconds / servo_period)`` ticks."""
+        n = int(round(seconds / self.servo_period))
+        if n < 0:
+            raise ValueError("seconds must be >= 0")
+        self._advance_to(self.tick + n, run_mode=False, stop_when_waiting=False)
+
+    def run(self, seconds: float = 10.0, inputs: list[tuple[float, int, int]] | None = None, *,
+            stop_when_waiting: bool = True) -> Trace:
+        """Start task 0 and run until everything ended or ``seconds`` simulated seconds elapsed.
+
+        Args:
+            seconds: simulated time limit in seconds.
+            inputs: ``(time_s, input_no, state)`` changes, applied at boundary ``round(time_s/servo_period)``.
+            stop_when_waiting: also stop (``stop_reason="waiting"``, not timed out) when no axis moves and
+                every live task waits for a condition nothing but a future external input could change
+                (e.g. an e-stop task in ``WAIT UNTIL IN(0) = ON``) and no scripted input is left.
+
+        Returns:
+            the :class:`Trace` from load time to the stop.
+        """
+        if inputs:
+            self.schedule_inputs(inputs)
+        self.start()
+        end = self.tick + int(round(seconds / self.servo_period))
+        reason = self._advance_to(end, run_mode=True, stop_when_waiting=stop_when_waiting)
+        tr = self.trace
+        tr.stop_reason = reason
+        tr.timed_out = reason == "timeout"
+        return tr
+
+    def stop(self) -> None:
+        """Stop all tasks and cancel all motion (current and buffered), holding the current positions."""
+        self._kill_all_tasks()
+        for q in list(self._queues.values()):
+            self._cancel_queue(q, 2)
+
+    def online(self, line: str) -> str:
+        """Execute an online command line as a PC would and return the reply text.
+
+        ``"?DPOS(0)"`` -> ``"123"``; ``"?*DPOS"`` -> all axes separated by spaces; ``"UNITS(3)=1000"``
+        -> ``""``.  Several statements may be separated by newlines or ``:``; the replies of several
+        PRINTs are joined with newlines.  The command runs in the current tick and must not block
+        (WAIT, DELAY and a move on a full buffer are refused).
+
+        Raises:
+            BasicError: bad command (file name ``<online>``).
+        """
+        prog = compile_source(line, "<online>", base=self._program, online=True)
+        code = self._build(prog.main)
+        t = _Task(-1, code, prog.main, self._new_frame(prog.main, []), tuple(range(self.axes)))
+        t.online = True
+        self._online_out = []
+        try:
+            self._exec(t, self.online_statement_limit, online=True)
+        except _Halt:
+            pass
+        if t.state == _READY:
+            raise BasicError("<online>", 1, 1, "online command did not finish (statement limit)")
+        if t.state != _DEAD:
+            raise BasicError("<online>", 1, 1, "command not allowed online (it would block)")
+        self._trace_cache = None
+        return "\n".join(self._online_out)
+
+    def set_input(self, n: int, state: int) -> None:
+        """Set digital input ``n`` (0/1) now; tasks see it at the next boundary they run."""
+        if not 0 <= n < self.n_inputs:
+            raise ValueError(f"input {n} out of range 0..{self.n_inputs - 1}")
+        self.inputs[n] = 1 if state else 0
+
+    def schedule_inputs(self, inputs: list[tuple[float, int, int]]) -> None:
+        """Schedule ``(time_s, input_no, state)`` input changes (absolute simulated time)."""
+        for tm, n, st in inputs:
+            if not 0 <= int(n) < self.n_inputs:
+                raise ValueError(f"input {n} out of range 0..{self.n_inputs - 1}")
+            k = max(int(round(float(tm) / self.servo_period)), self.tick)
+            self._in_events.append((k, int(n), 1 if st else 0))
+        self._in_events.sort(key=lambda e: e[0])
+
+    @property
+    def running(self) -> bool:
+        """True while a task is alive or an axis is moving or has buffered moves."""
+        return bool(self._tasks) or self._motion_busy()
+
+    @property
+    def time(self) -> float:
+        """Current simulated time in seconds."""
+        return self.tick * self.servo_period
+
+    @property
+    def trace(self) -> Trace:
+        """The trace from load time to the current tick (rendered on demand, cached)."""
+        if self._trace_cache is None or self._trace_cache[0] != (self.tick, self._version):
+            tr = self._render()
+            self._trace_cache = ((self.tick, self._version), tr)
+        return self._trace_cache[1]
+
+    def dpos(self, axis: int) -> float:
+        """Current DPOS of ``axis`` in user units."""
+        return self._cur_pos(axis)
+
+    def param(self, name: str, axis: int) -> float:
+        """Current value of axis parameter ``name`` (e.g. ``"SPEED"``) of ``axis``."""
+        pid = N.PID[name.upper()]
+        if pid in (_DPOS, _MPOS):
+            return self._cur_pos(axis)
+        if pid == _IDLEP:
+            return -1.0 if self._axis_idle(axis) else 0.0
+        return self._par[pid][axis]
+
+    # -- state -----------------------------------------------------------------------------------
+    def _reset(self) -> None:
+        ax = self.axes
+        self.tick = 0
+        self._ran_tick = -1
+        self._version = 0
+        self._trace_cache: tuple | None = None
+        self.console: list[str] = []
+        self.console_ticks: list[int] = []
+        self._online_out: list[str] = []
+        self.table[:] = 0
+        self.modbus_regs[:] = 0
+        self.inputs[:] = 0
+        self.outputs[:] = 0
+        self._par = [[p.default] * ax for p in N.PARAM_BY_ID]
+        self._pos = [0.0] * ax
+        self._init_pos = [0.0] * ax
+        self._owner: list[_Queue | None] = [None] * ax
+        self._queues: dict[int, _Queue] = {}
+        self._busy: list[_Queue] = []  # queues with an active segment
+        self._blocked_qs: list[_Queue] = []  # queues whose head waits for axes owned elsewhere
+        self._pt_log: dict[tuple[int, ...], list[list]] = {}
+        self._trap_log: list[list] = []
+        self._set_log: list[tuple[int, int, float]] = []
+        self._tasks: dict[int, _Task] = {}
+        self._order: list[_Task] = []
+        self._in_events: list[tuple[int, int, int]] = []
+        self._in_idx = 0
+        self._latched = False
+        self._halted = False
+        self.estop_tick: int | None = None
+        prog = self._program
+        G: list[Any] = [0.0] * prog.n_globals
+        for _name, (slot, size) in prog.global_arrays.items():
+            G[slot] = [0.0] * size
+        self._G = G
+        self._env = self._make_env()
+
+    def _new_frame(self, unit: Unit, args: list[float]) -> list:
+        L: list[Any] = [0.0] * unit.n_slots
+        for i, v in enumerate(args):
+            L[i] = float(v)
+        for _n, (slot, size) in unit.local_arrays.items():
+            L[slot] = [0.0] * size
+        return L
+
+    def _new_task(self, tid: int, code: list, unit: Unit, args: list[float]) -> _Task:
+        t = _Task(tid, code, unit, self._new_frame(unit, args), tuple(range(self.axes)))
+        self._tasks[tid] = t
+        self._order = [self._tasks[k] for k in sorted(self._tasks)]
+        return t
+
+    def _end_task(self, t: _Task) -> None:
+        t.state = _DEAD
+        if self._tasks.get(t.id) is t:
+            del self._tasks[t.id]
+            self._order = [self._tasks[k] for k in sorted(self._tasks)]
+
+    def _kill_all_tasks(self) -> None:
+        for t in list(self._tasks.values()):
+            t.state = _DEAD
+        self._tasks.clear()
+        self._order = []
+
+    # -- run-time environment for compiled expressions --------------------------------------------
+    def _make_env(self) -> dict[str, Any]:
+        env = dict(_MATH_ENV)
+        table = self.table
+        tsize = self.table_size
+        regs = self.modbus_regs
+        nreg = self.n_modbus
+        inputs = self.inputs
+        outputs = self.outputs
+        nin, nout = self.n_inputs, self.n_outputs
+        par = self._par
+        nax = self.axes
+        R = BasicRuntimeError
+
+        def _tab(x: float) -> float:
+            i = int(x)
+            if 0 <= i < tsize:
+                return table.item(i)
+            raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
+
+        def _in(x: float) -> float:
+            i = int(x)
+            if 0 <= i < nin:
+                return 1.0 if inputs[i] else 0.0
+            raise R(f"IN({i}) out of range 0..{nin - 1}")
+
+        def _op(x: float) -> float:
+            i = int(x)
+            if 0 <= i < nout:
+                return 1.0 if outputs[i] else 0.0
+            raise R(f"OP({i}) out of range 0..{nout - 1}")
+
+        def _mreg(x: float) -> float:
+            i = int(x)
+            if 0 <= i < nreg:
+                return float(regs[i])
+            raise R(f"MODBUS_REG index {i} out of range 0..{nreg - 1}")
+
+        def _mlong(x: float) -> float:
+            i = int(x)
+            if 0 <= i < nreg - 1:
+                v = int(regs[i]) | (int(regs[i + 1]) << 16)
+                return float(v - (1 << 32) if v >= (1 << 31) else v)
+            raise R(f"MODBUS_LONG index {i} out of range 0..{nreg - 2}")
+
+        def _par(pid: int, x: float) -> float:
+            a = int(x)
+            if 0 <= a < nax:
+                return par[pid][a]
+            raise R(f"axis {a} out of range 0..{nax - 1}")
+
+        def _dpos(x: float) -> float:
+            a = int(x)
+            if 0 <= a < nax:
+                return self._cur_pos(a)
+            raise R(f"axis {a} out of range 0..{nax - 1}")
+
+        def _idle(x: float) -> float:
+            a = int(x)
+            if 0 <= a < nax:
+                return -1.0 if self._axis_idle(a) else 0.0
+            raise R(f"axis {a} out of range 0..{nax - 1}")
+
+        def _ag(arr: list, x: float) -> float:
+            i = int(x)
+            if 0 <= i < len(arr):
+                return arr[i]
+            raise R(f"array index {i} out of range 0..{len(arr) - 1}")
+
+        def _tabx(i: int) -> float:
+            raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
+
+        env.update(_T=table.item, _TN=tsize, _tabx=_tabx, _tab=_tab, _in=_in, _op=_op, _mreg=_mreg, _mlong=_mlong, _par=_par, _dpos=_dpos,
+                   _idle=_idle, _ag=_ag, G=self._G)
+        return env
+
+    def _lam(self, exprs: list[Expr], tuple_: bool = False) -> Callable:
+        """Compile expression sources into ``f(t, L)`` returning a value (or a tuple if ``tuple_``)."""
+        if tuple_:
+            body = "(" + "".join(e.src + ", " for e in exprs) + ")"
+        else:
+            body = exprs[0].src
+        return eval(f"lambda t, L, G=G: {body}", self._env)  # noqa: S307 - generated from the AST
+
+    # -- building closures from IR ------------------------------------------------------------------
+    def _build(self, unit: Unit) -> list[Callable]:
+        code: list[Callable] = []
+        for pc, ins in enumerate(unit.code):
+            try:
+                code.append(self._build_op(ins, pc))
+            except (SyntaxError, RecursionError, MemoryError, ValueError, OverflowError):
+                raise BasicError(self._program.filename if unit is not None else "<program>", ins.line,
+                                 ins.col, "expression too complex") from None
+        return code
+
+    def _build_op(self, ins: Instr, pc: int) -> Callable:  # noqa: C901 - one branch per op
+        op, a = ins.op, ins.args
+        nxt = pc + 1
+        C = self
+        G = self._G
+
+        if op == "let":
+            (scope, slot), e = a
+            f = self._lam([e])
+            if scope == "G":
+                def o_let(t, f=f, G=G, s=slot, nxt=nxt):
+                    G[s] = f(t, t.L)
+                    return nxt
+                return o_let
+
+            def o_letl(t, f=f, s=slot, nxt=nxt):
+                L = t.L
+                L[s] = f(t, L)
+                return nxt
+            return o_letl
+
+        if op == "jf":
+            f = self._lam([a[0]])
+            target = a[1]
+
+            def o_jf(t, f=f, target=target, nxt=nxt):
+                return nxt if f(t, t.L) else target
+            return o_jf
+
+        if op == "jmp":
+            target = a[0]
+            return lambda t, target=target: target
+
+        if op == "for_init":
+            (scope, slot), ea, eb, ec, ls, ss, exit_ = a
+            f = self._lam([ea, eb, ec], tuple_=True)
+            is_g = scope == "G"
+
+            def o_for(t, f=f, G=G, is_g=is_g, slot=slot, ls=ls, ss=ss, exit_=exit_, nxt=nxt):
+                L = t.L
+                v, lim, st = f(t, L)
+                if is_g:
+                    G[slot] = v
+                else:
+                    L[slot] = v
+                L[ls] = lim
+                L[ss] = st
+                if (v > lim) if st >= 0 else (v < lim):
+                    return exit_
+                return nxt
+            return o_for
+
+        if op == "for_next":
+            (scope, slot), ls, ss, body = a
+            if scope == "G":
+                def o_next(t, G=G, slot=slot, ls=ls, ss=ss, body=body, nxt=nxt):
+                    L = t.L
+                    st = L[ss]
+                    v = G[slot] + st
+                    G[slot] = v
+                    if (v <= L[ls]) if st >= 0 else (v >= L[ls]):
+                        return body
+                    return nxt
+                return o_next
+
+            def o_nextl(t, slot=slot, ls=ls, ss=ss, body=body, nxt=nxt):
+                L = t.L
+                st = L[ss]
+                v = L[slot] + st
+                L[slot] = v
+                if (v <= L[ls]) if st >= 0 else (v >= L[ls]):
+                    return body
+                return nxt
+            return o_nextl
+
+        if op == "move":
+            name, es, ax = a
+            kind = _MOVE_KIND[name]
+            f = self._lam(es, tuple_=True)
+            fa = self._lam([ax]) if ax is not None else None
+
+            def o_move(t, f=f, fa=fa, kind=kind, nxt=nxt):
+                vals = f(t, t.L)
+                axis = None if fa is None else fa(t, t.L)
+                return C._op_move(t, kind, vals, axis, nxt)
+            return o_move
+
+        if op == "let_par":
+            pid, ax, es = a
+            f = self._lam(es, tuple_=True)
+            fa = self._lam([ax]) if ax is not None else None
+
+            def o_par(t, f=f, fa=fa, pid=pid, nxt=nxt):
+                vals = f(t, t.L)
+                if fa is not None:
+                    C._set_par(pid, C._axis(fa(t, t.L)), vals[0])
+                elif len(vals) == 1:
+                    C._set_par(pid, t.base, vals[0])
+                else:
+                    g = t.group
+                    if len(vals) > len(g):
+                        raise BasicRuntimeError(f"{len(vals)} values for a group of {len(g)} axes")
+                    for i, v in enumerate(vals):
+                        C._set_par(pid, g[i], v)
+                return nxt
+            return o_par
+
+        if op == "let_arr":
+            (scope, slot), ei, ev = a
+            f = self._lam([ei, ev], tuple_=True)
+            is_g = scope == "G"
+
+            def o_arr(t, f=f, G=G, is_g=is_g, slot=slot, nxt=nxt):
+                i, v = f(t, t.L)
+                arr = G[slot] if is_g else t.L[slot]
+                j = int(i)
+                if not 0 <= j < len(arr):
+                    raise BasicRuntimeError(f"array index {j} out of range 0..{len(arr) - 1}")
+                arr[j] = v
+                return nxt
+            return o_arr
+
+        if op == "let_table":
+            f = self._lam(list(a), tuple_=True)
+            table, n = self.table, self.table_size
+
+            def o_tab(t, f=f, nxt=nxt):
+                i, v = f(t, t.L)
+                j = int(i)
+                if not 0 <= j < n:
+                    raise BasicRuntimeError(f"TABLE index {j} out of range 0..{n - 1}")
+                table[j] = v
+                return nxt
+            return o_tab
+
+        if op == "fill_table":
+            e0, es = a
+            f = self._lam([e0] + list(es), tuple_=True)
+            table, n = self.table, self.table_size
+
+            def o_fill(t, f=f, nxt=nxt):
+                vals = f(t, t.L)
+                j = int(vals[0])
+                k = len(vals) - 1
+                if not (0 <= j and j + k <= n):
+                    raise BasicRuntimeError(f"TABLE({j}, ...) writes {k} values beyond 0..{n - 1}")
+                table[j:j + k] = vals[1:]
+                return nxt
+            return o_fill
+
+        if op in ("let_mreg", "let_mlong", "let_op"):
+            f = self._lam(list(a), tuple_=True)
+            setter = {"let_mreg": self._set_mreg, "let_mlong": self._set_mlong, "let_op": self._set_op}[op]
+
+            def o_set(t, f=f, setter=setter, nxt=nxt):
+                i, v = f(t, t.L)
+                setter(i, v)
+                return nxt
+            return o_set
+
+        if op == "base":
+            f = self._lam(a[0], tuple_=True)
+
+            def o_base(t, f=f, nxt=nxt):
+                axes = tuple(C._axis(v) for v in f(t, t.L))
+                if len(set(axes)) != len(axes):
+                    raise BasicRuntimeError("BASE lists an axis twice")
+                t.group = axes
+                t.base = axes[0]
+                return nxt
+            return o_base
+
+        if op == "delay":
+            f = self._lam([a[0]])
+
+            def o_delay(t, f=f, nxt=nxt):
+                ms = f(t, t.L)
+                if ms < 0:
+                    raise BasicRuntimeError("DELAY time must be >= 0")
+                n = max(1, int(round(ms * 1e-3 / C.servo_period)))
+                t.state = _DELAY
+                t.wake = C.tick + n
+                t.pc = nxt
+                return _STOP
+            return o_delay
+
+        if op == "print":
+            items = a[0]
+            exprs = [it[1] for it in items if it[0] == "e"]
+            f = self._lam(exprs, tuple_=True) if exprs else None
+            plan = [(k, v if k != "sep" else ("\t" if v == "," else "")) for k, v in items]
+
+            def o_print(t, f=f, plan=plan, nxt=nxt):
+                vals = f(t, t.L) if f is not None else ()
+                out = []
+                i = 0
+                for k, v in plan:
+                    if k == "e":
+                        out.append(format_number(vals[i]))
+                        i += 1
+                    else:
+                        out.append(v)
+                C._emit("".join(out), t)
+                return nxt
+            return o_print
+
+        if op == "print_star":
+            pid = a[0]
+
+            def o_star(t, pid=pid, nxt=nxt):
+                C._emit(" ".join(format_number(C.param(N.PARAM_BY_ID[pid].name, i)) for i in range(C.axes)), t)
+                return nxt
+            return o_star
+
+        if op == "wait_idle":
+            def o_widle(t, nxt=nxt):
+                t.pc = nxt
+                if C._group_idle(t.group):
+                    return nxt
+                if t.online:
+                    raise BasicRuntimeError("WAIT is not allowed online")
+                t.state = _IDLE
+                return _STOP
+            return o_widle
+
+        if op == "wait_loaded":
+            def o_wload(t, nxt=nxt):
+                t.pc = nxt
+                if C._group_loaded(t.group):
+                    return nxt
+                t.state = _LOADED
+                return _STOP
+            return o_wload
+
+        if op == "wait_until":
+            e = a[0]
+            f = self._lam([e])
+
+            def o_wuntil(t, f=f, dep=e.dep, nxt=nxt):
+                t.pc = nxt
+                if f(t, t.L):
+                    return nxt
+                t.state = _UNTIL
+                t.cond = f
+                t.cond_dep = dep
+                return _STOP
+            return o_wuntil
+
+        if op == "call":
+            name, es = a
+            f = self._lam(es, tuple_=True)
+
+            def o_call(t, f=f, name=name, nxt=nxt):
+                args = f(t, t.L)
+                code, unit = C._units[name]
+                if len(t.stack) >= 1000:
+                    raise BasicRuntimeError("SUB calls nested too deeply (limit 1000)")
+                t.stack.append((t.code, nxt, t.L, t.unit))
+                t.code, t.unit, t.L, t.pc = code, unit, C._new_frame(unit, list(args)), 0
+                return _RELOAD
+            return o_call
+
+        if op == "gosub":
+            def o_gosub(t, nxt=nxt, ins=ins):
+                if len(t.stack) >= 1000:
+                    raise BasicRuntimeError("GOSUB nested too deeply (limit 1000)")
+                t.stack.append((t.code, nxt, t.L, t.unit))
+                return ins.args[0]
+            return o_gosub
+
+        if op == "ret":
+            def o_ret(t):
+                if not t.stack:
+                    if t.unit.name == "":
+                        raise BasicRuntimeError("RETURN without GOSUB")
+                    C._end_task(t)
+                    return _STOP
+                t.code, t.pc, t.L, t.unit = t.stack.pop()
+                return _RELOAD
+            return o_ret
+
+        if op == "end":
+            def o_end(t):
+                C._end_task(t)
+                return _STOP
+            return o_end
+
+        if op == "halt":
+            def o_halt(t):
+                C._halted = True
+                C.stop()
+                t.state = _DEAD
+                raise _Halt()
+            return o_halt
+
+        if op == "runtask":
+            en, name, es = a
+            f = self._lam([en] + list(es), tuple_=True)
+
+            def o_run(t, f=f, name=name, nxt=nxt):
+                vals = f(t, t.L)
+                n = int(vals[0])
+                if not 0 <= n < C.max_tasks:
+                    raise BasicRuntimeError(f"task number {n} out of range 0..{C.max_tasks - 1}")
+                if n in C._tasks:
+                    raise BasicRuntimeError(f"task {n} is already running")
+                code, unit = C._units[name]
+                C._new_task(n, code, unit, list(vals[1:]))
+                return nxt
+            return o_run
+
+        if op == "stoptask":
+            f = self._lam([a[0]]) if a[0] is not None else None
+
+            def o_stop(t, f=f, nxt=nxt):
+                n = t.id if f is None else int(f(t, t.L))
+                victim = C._tasks.get(n)
+                if victim is not None:
+                    C._end_task(victim)
+                if victim is t:
+                    return _STOP
+                return nxt
+            return o_stop
+
+        if op == "rapidstop":
+            f = self._lam([a[0]]) if a[0] is not None else None
+
+            def o_rs(t, f=f, nxt=nxt):
+                mode = 0 if f is None else int(f(t, t.L))
+                C._rapidstop(mode)
+                return nxt
+            return o_rs
+
+        if op == "cancel":
+            em, ea = a
+            fm = self._lam([em]) if em is not None else None
+            fa = self._lam([ea]) if ea is not None else None
+
+            def o_cancel(t, fm=fm, fa=fa, nxt=nxt):
+                mode = 0 if fm is None else int(fm(t, t.L))
+                ax = t.base if fa is None else C._axis(fa(t, t.L))
+                C._cancel_axis(ax, mode)
+                return nxt
+            return o_cancel
+
+        if op == "datum":
+            em, ea = a
+            fm = self._lam([em])
+            fa = self._lam([ea]) if ea is not None else None
+
+            def o_datum(t, fm=fm, fa=fa, nxt=nxt):
+                mode = int(fm(t, t.L))
+                ax = t.base if fa is None else C._axis(fa(t, t.L))
+                if mode == 0:
+                    C._latched = False
+                elif 1 <= mode <= 9:
+                    C._set_par(_DPOS, ax, 0.0)
+                else:
+                    raise BasicRuntimeError(f"DATUM mode {mode} is not supported")
+                return nxt
+            return o_datum
+
+        raise BasicError(self._program.filename, ins.line, ins.col, f"internal: unknown op {op}")  # pragma: no cover
+
+    # -- helpers used by ops ---------------------------------------------------------------------
+    def _axis(self, v: float) -> int:
+        a = int(v)
+        if not 0 <= a < self.axes:
+            raise BasicRuntimeError(f"axis {a} out of range 0..{self.axes - 1}")
+        return a
+
+    def _emit(self, text: str, t: _Task) -> None:
+        if t.online:
+            self._online_out.append(text)
+        else:
+            self.console.append(text)
+            self.console_ticks.append(self.tick)
+
+    def _set_par(self, pid: int, ax: int, v: float) -> None:
+        if not 0 <= ax < self.axes:
+            raise BasicRuntimeError(f"axis {ax} out of range 0..{self.axes - 1}")
+        v = float(v)
+        if pid == _DPOS or pid == _MPOS:
+            if self._owner[ax] is not None:
+                raise BasicRuntimeError(f"cannot set {N.PARAM_BY_ID[pid].name} of axis {ax} while it moves")
+            self._pos[ax] = v
+            self._set_log.append((self.tick, ax, v))
+            self._version += 1
+        elif pid == _IDLEP:
+            raise BasicRuntimeError("IDLE is read-only")
+        else:
+            self._par[pid][ax] = v
+
+    def _set_mreg(self, i: float, v: float) -> None:
+        j = int(i)
+        if not 0 <= j < self.n_modbus:
+            raise BasicRuntimeError(f"MODBUS_REG index {j} out of range 0..{self.n_modbus - 1}")
+        self.modbus_regs[j] = int(round(v)) & 0xFFFF
+
+    def _set_mlong(self, i: float, v: float) -> None:
+        j = int(i)
+        if not 0 <= j < self.n_modbus - 1:
+            raise BasicRuntimeError(f"MODBUS_LONG index {j} out of range 0..{self.n_modbus - 2}")
+        iv = int(round(v)) & 0xFFFFFFFF
+        self.modbus_regs[j] = iv & 0xFFFF
+        self.modbus_regs[j + 1] = iv >> 16
+
+    def _set_op(self, i: float, v: float) -> None:
+        j = int(i)
+        if not 0 <= j < self.n_outputs:
+            raise BasicRuntimeError(f"OP({j}) out of range 0..{self.n_outputs - 1}")
+        self.outputs[j] = 1 if v else 0
+
+    # -- motion ----------------------------------------------------------------------------------
+    def _op_move(self, t: _Task, kind: int, vals: tuple, axis: float | None, nxt: int) -> int:
+        if axis is not None:
+            group = (self._axis(axis),)
+        else:
+            group = t.group
+        if kind <= _PTREL:
+            n = vals[0]
+            ni = int(round(n))
+            if ni < 1:
+                raise BasicRuntimeError(f"MOVE_PT tick count must be >= 1, got {format_number(n)}")
+            vals = vals[1:]
+            k = len(vals)
+            if k > len(group):
+                raise BasicRuntimeError(f"{k} values for a group of {len(group)} axes")
+            spec = (kind, group if k == len(group) else group[:k], vals, ni)
+        elif kind == _MDELAY:
+            ni = int(round(vals[0] * 1e-3 / self.servo_period))
+            if vals[0] < 0:
+                raise BasicRuntimeError("MOVE_DELAY time must be >= 0")
+            if ni == 0:
+                return nxt
+            spec = (kind, group[:1], (), ni)
+        else:
+            k = len(vals)
+            if k > len(group):
+                raise BasicRuntimeError(f"{k} values for a group of {len(group)} axes")
+            b = group[0]
+            sp = self._par[_SPEED][b]
+            if not sp > 0:
+                raise BasicRuntimeError(f"SPEED of axis {b} must be > 0 for MOVE")
+            spec = (kind, group if k == len(group) else group[:k], vals,
+                    (sp, self._par[_ACCEL][b], self._par[_DECEL][b]))
+        if self._latched:
+            return nxt
+        q = self._queues.get(spec[1][0])
+        if q is None:
+            q = self._queues[spec[1][0]] = _Queue(spec[1][0])
+        if len(q.pending) >= self.buffer_capacity:
+            if t.online:
+                raise BasicRuntimeError("motion buffer full")
+            t.state = _BUF
+            t.stash = spec
+            t.queue = q
+            t.pc = nxt
+            return _STOP
+        self._enqueue(q, spec)
+        return nxt
+
+    def _enqueue(self, q: _Queue, spec: tuple) -> None:
+        q.pending.append(spec)
+        axes = spec[1]
+        q.count[axes] = q.count.get(axes, 0) + 1
+        if q.active is None:
+            self._start_next(q, self.tick)
+        self._version += 1
+
+    def _axes_free(self, axes: tuple[int, ...], q: _Queue) -> bool:
+        own = self._owner
+        for a in axes:
+            o = own[a]
+            if o is not None and o is not q:
+                return False
+        return True
+
+    def _start_next(self, q: _Queue, s: int) -> None:
+        """Activate pending moves of ``q`` starting at boundary ``s`` (zero-length ones complete at once)."""
+        while q.active is None and q.pending:
+            spec = q.pending[0]
+            if not self._axes_free(spec[1], q):
+                if q not in self._blocked_qs:
+                    self._blocked_qs.append(q)
+                return
+            q.pending.popleft()
+            q.count[spec[1]] -= 1
+            if q in self._blocked_qs:
+                self._blocked_qs.remove(q)
+            self._activate(q, spec, s)
+
+    def _activate(self, q: _Queue, spec: tuple, s: int) -> None:
+        kind, axes, vals, extra = spec
+        pos = self._pos
+        p0 = [pos[a] for a in axes]
+        if kind == _PTABS or kind == _PTREL:
+            n = extra
+            if kind == _PTABS:
+                p1 = vals
+            else:
+                p1 = [p + float(d) for p, d in zip(p0, vals)]
+            log = self._pt_log.get(axes)
+            if log is None:
+                log = self._pt_log[axes] = [[], [], [], [], []]
+            idx = len(log[0])
+            log[0].append(s)
+            log[1].append(n)
+            log[2].append(n)
+            log[3].append(p0)
+            log[4].append(p1)
+            seg = [kind, s, s + n, axes, p0, p1, n, (log, idx), None]
+        elif kind == _MDELAY:
+            seg = [kind, s, s + extra, axes, p0, p0, extra, None, None]
+        else:
+            if kind == _LINABS:
+                p1 = [float(v) for v in vals]
+            else:
+                p1 = [p + float(d) for p, d in zip(p0, vals)]
+            dist = math.sqrt(sum((b - a) ** 2 for a, b in zip(p0, p1)))
+            if dist == 0.0 or not math.isfinite(dist):
+                if not math.isfinite(dist):
+                    raise BasicRuntimeError("move distance is not finite")
+                return  # nothing to do; the next move starts at once
+            prof = _trapezoid(dist, *extra, self.servo_period)
+            n = prof[-1]
+            rec = [s, n, n, axes, p0, p1, prof]
+            self._trap_log.append(rec)
+            seg = [kind, s, s + n, axes, p0, p1, n, rec, prof]
+        own = self._owner
+        for a in axes:
+            own[a] = q
+        q.active = seg
+        self._busy.append(q)
+
+    def _finish(self, q: _Queue) -> None:
+        seg = q.active
+        pos, own = self._pos, self._owner
+        for a, v in zip(seg[3], seg[5]):
+            pos[a] = v
+            own[a] = None
+        q.active = None
+        self._busy.remove(q)
+
+    def _motion_to(self, k: int) -> None:
+        """Run the motion engine up to boundary ``k`` (process every segment end <= k in time order)."""
+        busy = self._busy
+        while busy:
+            if len(busy) == 1:
+                q = busy[0]
+                e = q.active[2]
+                if e > k:
+                    break
+            else:
+                q = min(busy, key=lambda b: b.active[2])
+                e = q.active[2]
+                if e > k:
+                    break
+            pend = q.pending
+            if pend:
+                seg = q.active
+                spec = pend[0]
+                if seg[0] <= _PTREL and spec[0] <= _PTREL and (spec[1] is seg[3] or spec[1] == seg[3]):
+                    # PT segment followed by a PT segment on the same axes: chain without releasing them
+                    pend.popleft()
+                    axes = seg[3]
+                    q.count[spec[1]] -= 1
+                    p0 = seg[5]
+                    p1 = spec[2] if spec[0] == _PTABS else [a + float(d) for a, d in zip(p0, spec[2])]
+                    n = spec[3]
+                    log = seg[7][0]
+                    idx = len(log[0])
+                    log[0].append(e)
+                    log[1].append(n)
+                    log[2].append(n)
+                    log[3].append(p0)
+                    log[4].append(p1)
+                    q.active = [spec[0], e, e + n, axes, p0, p1, n, (log, idx), None]
+                    continue
+            self._finish(q)
+            self._start_next(q, e)
+            if self._blocked_qs:
+                for bq in list(self._blocked_qs):
+                    self._start_next(bq, e)
+        self._version += 1
+
+    def _seg_pos(self, seg: list, j: int) -> list[float]:
+        """Positions of the axes of active segment ``seg`` after ``j`` ticks (0 <= j <= n)."""
+        kind = seg[0]
+        p0, p1, n = seg[4], seg[5], seg[6]
+        if kind == _MDELAY:
+            return list(p0)
+        if kind <= _PTREL:
+            f = j / n
+            g = 1 - f
+            return [a * g + b * f for a, b in zip(p0, p1)]
+        f = float(_trap_frac(seg[8], np.array([j], dtype=np.int64))[0])
+        g = 1 - f
+        return [a * g + b * f for a, b in zip(p0, p1)]
+
+    def _cur_pos(self, a: int) -> float:
+        q = self._owner[a]
+        if q is None:
+            return self._pos[a]
+        seg = q.active
+        j = self.tick - seg[1]
+        if j <= 0:
+            return self._pos[a]
+        return self._seg_pos(seg, j)[seg[3].index(a)]
+
+    def _cut(self, q: _Queue) -> None:
+        """Stop the active segment of ``q`` now, holding the current position."""
+        seg = q.active
+        if seg is None:
+            return
+        j = max(0, min(self.tick - seg[1], seg[6]))
+        p = self._seg_pos(seg, j) if j > 0 else list(seg[4])
+        seg[5] = p  # finish at the cut position
+        ref = seg[7]
+        if seg[0] <= _PTREL:
+            log, idx = ref
+            log[2][idx] = j
+        elif seg[0] != _MDELAY:
+            ref[2] = j
+        self._finish(q)
+        self._version += 1
+
+    def _clear_pending(self, q: _Queue) -> None:
+        q.pending.clear()
+        q.count.clear()
+        if q in self._blocked_qs:
+            self._blocked_qs.remove(q)
+
+    def _cancel_queue(self, q: _Queue, mode: int) -> None:
+        if mode in (1, 2, 3):
+            self._clear_pending(q)
+        if mode in (0, 2, 3):
+            self._cut(q)
+            if mode == 0:
+                self._start_next(q, self.tick)
+        self._version += 1
+
+    def _rapidstop(self, mode: int) -> None:
+        if mode not in (0, 1, 2, 3):
+            raise BasicRuntimeError(f"RAPIDSTOP mode {mode} must be 0..3")
+        if self.estop_tick is None:
+            self.estop_tick = self.tick
+        for q in list(self._queues.values()):
+            self._cancel_queue(q, mode)
+        if mode in (2, 3) and self.rapidstop_latch:
+            self._latched = True
+            for t in self._tasks.values():
+                if t.state == _BUF:
+                    t.stash = None
+
+    def _cancel_axis(self, ax: int, mode: int) -> None:
+        if mode not in (0, 1, 2, 3):
+            raise BasicRuntimeError(f"CANCEL mode {mode} must be 0..3")
+        qs = []
+        if self._owner[ax] is not None:
+            qs.append(self._owner[ax])
+        q = self._queues.get(ax)
+        if q is not None and q not in qs:
+            qs.append(q)
+        for q in qs:
+            self._cancel_queue(q, mode)
+
+    def _axis_idle(self, a: int) -> bool:
+        if self._owner[a] is not None:
+            return False
+        for q in self._queues.values():
+            if q.pending:
+                for axes, c in q.count.items():
+                    if c and a in axes:
+                        return False
+        return True
+
+    def _group_idle(self, group: tuple[int, ...]) -> bool:
+        own = self._owner
+        for a in group:
+            if own[a] is not None:
+                return False
+        for q in self._queues.values():
+            if q.pending:
+                for axes, c in q.count.items():
+                    if c and any(a in axes for a in group):
+                        return False
+        return True
+
+    def _group_loaded(self, group: tuple[int, ...]) -> bool:
+        q = self._queues.get(group[0])
+        return q is None or not q.pending
+
+    def _motion_busy(self) -> bool:
+        if self._busy:
+            return True
+        return any(q.pending for q in self._queues.values())
+
+    # -- scheduler -------------------------------------------------------------------------------
+    def _err_at(self, t: _Task, pc: int, exc: BaseException) -> BasicError:
+        unit = t.unit
+        ins = unit.code[pc] if 0 <= pc < len(unit.code) else None
+        line, col = (ins.line, ins.col) if ins is not None else (1, 1)
+        if isinstance(exc, BasicRuntimeError):
+            msg = str(exc)
+        elif isinstance(exc, ZeroDivisionError):
+            msg = "division by zero"
+        elif isinstance(exc, OverflowError):
+            msg = "numeric overflow"
+        elif isinstance(exc, ValueError):
+            msg = f"invalid value ({exc})"
+        else:
+            msg = f"run-time error ({type(exc).__name__}: {exc})"
+        fname = "<online>" if t.online else self._program.filename
+        return BasicError(fname, max(line, 1), max(col, 1), msg)
+
+    def _exec(self, t: _Task, budget: int, online: bool = False) -> None:
+        """Run task ``t`` until it blocks, ends or used ``budget`` statements."""
+        pc = t.pc
+        try:
+            while budget > 0:
+                code = t.code
+                pc = t.pc
+                while budget > 0:
+                    budget -= 1
+                    npc = code[pc](t)
+                    if npc < 0:
+                        break
+                    pc = npc
+                else:
+                    t.pc = pc
+                    return
+                if npc == _STOP:
+                    return
+                # _RELOAD: t.code / t.pc changed
+        except (_Halt, BasicError):
+            raise
+        except Exception as exc:  # run-time error in the program: located, task stopped
+            err = self._err_at(t, pc, exc)
+            if not online:
+                self._end_task(t)
+            t.state = _DEAD
+            raise err from None
+
+    def _wake_ready(self, t: _Task) -> bool:
+        """Re-check a blocked task's condition; make it READY (pushing a stashed move) if satisfied."""
+        st = t.state
+        if st == _DELAY:
+            if self.tick < t.wake:
+                return False
+        elif st == _BUF:
+            q = t.queue
+            if t.stash is not None:
+                if len(q.pending) >= self.buffer_capacity:
+                    return False
+                if not self._latched:
+                    self._enqueue(q, t.stash)
+            t.stash = None
+        elif st == _IDLE:
+            if not self._group_idle(t.group):
+                return False
+        elif st == _UNTIL:
+            try:
+                ok = t.cond(t, t.L)
+            except Exception as exc:
+                err = self._err_at(t, t.pc - 1, exc)
+                self._end_task(t)
+                raise err from None
+            if not ok:
+                return False
+            t.cond = None
+        elif st == _LOADED:
+            if not self._group_loaded(t.group):
+                return False
+        t.state = _READY
+        return True
+
+    def _run_tasks(self) -> None:
+        budget = self.statements_per_tick
+        for t in self._order:
+            if t.state == _DEAD:
+                continue
+            if t.state != _READY and not self._wake_ready(t):
+                continue
+            self._exec(t, budget)
+
+    def _apply_inputs(self) -> None:
+        ev = self._in_events
+        i = self._in_idx
+        while i < len(ev) and ev[i][0] <= self.tick:
+            _, n, st = ev[i]
+            self.inputs[n] = st
+            i += 1
+        self._in_idx = i
+
+    def _next_event(self, run_mode: bool) -> int | None:
+        """Earliest boundary after the current one at which something can happen (None: nothing will)."""
+        tick = self.tick
+        ev: int | None = None
+        if self._in_idx < len(self._in_events):
+            ev = self._in_events[self._in_idx][0]
+        need_motion = run_mode
+        cap = self.buffer_capacity
+        for t in self._order:
+            st = t.state
+            if st == _READY:
+                return tick + 1
+            if st == _DELAY:
+                if ev is None or t.wake < ev:
+                    ev = t.wake
+            elif st == _BUF:
+                if t.stash is None or len(t.queue.pending) < cap:
+                    return tick + 1
+                need_motion = True
+            elif st == _IDLE:
+                if self._group_idle(t.group):
+                    return tick + 1
+                need_motion = True
+            elif st == _LOADED:
+                if self._group_loaded(t.group):
+                    return tick + 1
+                need_motion = True
+            elif st == _UNTIL:
+                if t.cond_dep >= 2:
+                    return tick + 1
+                try:
+                    ok = t.cond(t, t.L)
+                except Exception:
+                    return tick + 1  # reported when the task re-checks
+                if ok:
+                    return tick + 1
+                if t.cond_dep == 1:
+                    need_motion = True
+        if need_motion and self._busy:
+            e = min(q.active[2] for q in self._busy)
+            if ev is None or e < ev:
+                ev = e
+        if ev is not None and ev <= tick:
+            ev = tick + 1
+        return ev
+
+    def _advance_to(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
+        while True:
+            if self._ran_tick != self.tick:
+                self._ran_tick = self.tick
+                if self._in_idx < len(self._in_events):
+                    self._apply_inputs()
+                if self._order:
+                    try:
+                        self._run_tasks()
+                    except _Halt:
+                        self._trace_cache = None
+                        if run_mode:
+                            return "halted"
+            if run_mode:
+                if self._halted:
+                    return "halted"
+                if not self._tasks and not self._busy and not self._motion_busy():
+                    return "finished"
+            if self.tick >= end:
+                return "timeout" if (run_mode and self.running) else "running"
+            nxt = self._next_event(run_mode)
+            if nxt is None:
+                if run_mode and stop_when_waiting and not self._motion_busy():
+                    return "waiting"
+                nxt = end
+            if nxt > end:
+                nxt = end
+            self._motion_to(nxt)
+            self.tick = nxt
+
+    # -- trace rendering -------------------------------------------------------------------------
+    def _render(self) -> Trace:
+        rows = self.tick + 1
+        nax = self.axes
+        arr = np.zeros((rows, nax), dtype=np.float64)
+        mask = np.zeros((rows, nax), dtype=bool)
+        arr[0] = self._init_pos
+        mask[0] = True
+        for tk, a, v in self._set_log:
+            r = tk + 1
+            if r < rows:
+                arr[r, a] = v
+                mask[r, a] = True
+        last = rows - 1
+        for axes, log in self._pt_log.items():
+            if not log[0]:
+                continue
+            S = np.asarray(log[0], dtype=np.int64)
+            Nn = np.asarray(log[1], dtype=np.int64)
+            Lc = np.asarray(log[2], dtype=np.int64)
+            Le = np.clip(np.minimum(Lc, last - S), 0, None)
+            tot = int(Le.sum())
+            if tot == 0:
+                continue
+            P0 = np.asarray(log[3], dtype=np.float64)
+            P1 = np.asarray(log[4], dtype=np.float64)
+            idx = np.repeat(np.arange(len(S)), Le)
+            j = np.arange(tot, dtype=np.int64) - np.repeat(np.cumsum(Le) - Le, Le) + 1
+            f = (j / Nn[idx])[:, None]
+            vals = P0[idx] * (1 - f) + P1[idx] * f
+            r = S[idx] + j
+            cols = np.asarray(axes, dtype=np.int64)
+            arr[r[:, None], cols[None, :]] = vals
+            mask[r[:, None], cols[None, :]] = True
+        for rec in self._trap_log:
+            s, n, Lc, axes, p0, p1, prof = rec
+            Le = max(0, min(Lc, last - s))
+            if Le == 0:
+                continue
+            j = np.arange(1, Le + 1, dtype=np.int64)
+            f = _trap_frac(prof, j)[:, None]
+            vals = np.asarray(p0)[None, :] * (1 - f) + np.asarray(p1)[None, :] * f
+            cols = np.asarray(axes, dtype=np.int64)
+            arr[(s + j)[:, None], cols[None, :]] = vals
+            mask[(s + j)[:, None], cols[None, :]] = True
+        idx = np.where(mask, np.arange(rows, dtype=np.int64)[:, None], 0)
+        np.maximum.accumulate(idx, axis=0, out=idx)
+        dpos = np.take_along_axis(arr, idx, axis=0)
+        return Trace(
+            ticks=np.arange(rows, dtype=np.int64),
+            dpos=dpos,
+            units=np.asarray(self._par[_UNITS], dtype=np.float64),
+            servo_period=self.servo_period,
+            timed_out=False,
+            console=list(self.console),
+            estop_tick=self.estop_tick,
+            console_ticks=list(self.console_ticks),
+            stop_reason="running",
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+def _trapezoid(dist: float, speed: float, accel: float, decel: float, ts: float) -> tuple:
+    """Trapezoidal/triangular profile for ``dist`` units.
+
+    Returns ``(ts, a, d, vp, t_a, t_c, t_d, T, D, s_a, n)`` with ``a``/``d`` possibly ``inf``
+    (ACCEL/DECEL <= 0 means instantaneous), ``vp`` the peak speed (units/s), phase durations in
+    seconds, ``T`` total duration, ``s_a`` the distance at the end of acceleration and ``n`` the
+    number of servo ticks ``ceil(T / ts)``.
+    """
+    a = accel if accel > 0 else math.inf
+    d = decel if decel > 0 else math.inf
+    v = speed
+    da = 0.0 if math.isinf(a) else v * v / (2 * a)
+    dd = 0.0 if math.isinf(d) else v * v / (2 * d)
+    if da + dd <= dist:
+        vp = v
+        t_c = (dist - da - dd) / v
+    else:
+        if math.isinf(a):
+            vp = math.sqrt(2 * dist * d)
+        elif math.isinf(d):
+            vp = math.sqrt(2 * dist * a)
+        else:
+            vp = math.sqrt(2 * dist * a * d / (a + d))
+        t_c = 0.0
+    t_a = 0.0 if math.isinf(a) else vp / a
+    t_d = 0.0 if math.isinf(d) else vp / d
+    T = t_a + t_c + t_d
+    s_a = 0.0 if math.isinf(a) else 0.5 * a * t_a * t_a
+    n = max(1, int(math.ceil(T / ts - 1e-9)))
+    return (ts, a, d, vp, t_a, t_c, t_d, T, dist, s_a, n)
+
+
+def _trap_frac(prof: tuple, j: np.ndarray) -> np.ndarray:
+    """Fraction of the distance covered after ``j`` ticks (exactly 1.0 from tick n on)."""
+    ts, a, d, vp, t_a, t_c, t_d, T, D, s_a, n = prof
+    t = j * ts
+    with np.errstate(all="ignore"):
+        acc = 0.5 * a * t * t if not math.isinf(a) else np.zeros_like(t)
+        cru = s_a + vp * (t - t_a)
+        rem = np.maximum(T - t, 0.0)
+        dec = D - (0.5 * d * rem * rem if not math.isinf(d) else 0.0)
+        s = np.where(t <= t_a, acc, np.where(t <= t_a + t_c, cru, dec))
+        f = np.clip(s / D, 0.0, 1.0)
+    f = np.where(j >= n, 1.0, f)
+    return f

@@ -1,0 +1,551 @@
+"""Host side of ZGL/1: open a pyserial URL, upload a program with a sliding window, run, query.
+
+>>> from hil.link import upload
+>>> result = upload(open("out/trot.bas", "rb").read(), "zmcsim://demo")   # doctest: +SKIP
+
+Any pyserial URL works: a device path (``/dev/pts/5``, ``/dev/ttyUSB0``), ``socket://127.0.0.1:PORT``
+(``zmc-gait sim serve --tcp``), ``zmcsim://NAME`` (in-process), ``loop://`` (useless: no controller).
+
+The sender keeps up to ``window`` data frames unacknowledged in flight (selective repeat): a lost
+frame is retransmitted as soon as a later frame's ACK shows the gap (the link is FIFO), when the
+controller NAKs a bad frame, or after a timeout computed from the bytes queued on the line at
+``baud``. Under loss the sender halves the frame size (down to 16 bytes) so a noisy line still
+gets frames through, and grows it back after clean ACKs. ``window=1`` is stop-and-wait.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import select
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import serial
+
+from . import __name__ as _pkg  # noqa: F401  (registers zmcsim://)
+from .errors import (ControllerRefusedError, ControllerResetError, LinkError, NoReplyError,
+                     PortBusyError, PortError, ProgramError, RetriesExhaustedError)
+from .frames import Frame, LineSplitter, decode_frame, encode_frame, escape, hexint, unescape
+from .protocol import ERROR_TEXT, UID_LEN, ErrorCode
+
+ProgressFn = Callable[[int, int], None]
+
+#: Bytes budgeted for one reply frame when computing timeouts.
+_REPLY_BUDGET = 160
+
+
+@dataclass(frozen=True)
+class ControllerInfo:
+    """What the controller says about itself in reply to ``P`` (ping)."""
+
+    protocol: str
+    boot: str               #: changes at every (simulated) power cycle
+    program: str | None     #: leading hex of the committed program's SHA-256, or None
+    running: bool
+    tick: int
+    axes: int
+
+
+@dataclass(frozen=True)
+class Reply:
+    """Reply to an online command: the controller tick at which it ran, and its text."""
+
+    tick: int
+    text: str
+
+
+@dataclass
+class UploadResult:
+    """Outcome of a successful upload. Bytes are program bytes; seconds are wall seconds."""
+
+    bytes: int                 #: program size, bytes
+    seconds: float             #: hello to commit reply, s
+    transfer_seconds: float    #: first data frame to last ACK, s
+    retries: int               #: data frames sent again (gap, NAK or timeout)
+    resumed_from: int          #: bytes already staged on the controller when this run began
+    resumed_line: int          #: 0-based program line of ``resumed_from``
+    committed: str             #: SHA-256 (hex) of the committed program
+    previous: str | None       #: leading SHA-256 hex of the program committed before, or None
+    wire_bytes: int = 0        #: bytes written to the port, framing and retransmissions included
+    frames: int = 0            #: data frames sent (first transmissions)
+    naks: int = 0              #: NAK frames received
+    window: int = 0
+    bytes_sent: int = 0        #: program bytes sent in this run (= bytes - resumed_from when clean)
+    ran: bool = False          #: RUN was sent after the commit
+
+    @property
+    def rate(self) -> float:
+        """Program bytes sent per second of transfer, B/s."""
+        return self.bytes_sent / self.transfer_seconds if self.transfer_seconds > 0 else float("inf")
+
+
+def check_program(text: str, filename: str = "<program>") -> None:
+    """Parse and compile ``text`` locally; raise :class:`ProgramError` (one line) if it does not."""
+    from hil.zbasic import BasicError
+
+    try:
+        from hil.controller import SimulatedController
+    except ImportError as exc:  # pragma: no cover - colleague's module missing
+        raise LinkError(f"cannot check the program locally: {exc}") from None
+    try:
+        SimulatedController().load(text, filename=filename)
+    except BasicError as exc:
+        raise ProgramError(f"{exc} (nothing sent)") from None
+
+
+def open_port(url: str, baud: int = 115200, exclusive: bool = True) -> serial.SerialBase:
+    """Open a pyserial URL; unknown and busy ports raise :class:`PortError` / :class:`PortBusyError`."""
+    try:
+        ser = serial.serial_for_url(url, baudrate=baud, timeout=0, write_timeout=10,
+                                    exclusive=exclusive)
+    except ValueError as exc:
+        raise PortError(f"cannot open port {url}: {exc}") from None
+    except serial.SerialException as exc:
+        msg = str(exc)
+        low = msg.lower()
+        if getattr(exc, "errno", None) in (11, 16) or "busy" in low or "exclusively lock" in low:
+            raise PortBusyError(f"port {url} is busy (another program has it open)") from None
+        if getattr(exc, "errno", None) == 2 or "no such file" in low:
+            raise PortError(f"cannot open port {url}: no such device") from None
+        raise PortError(f"cannot open port {url}: {msg.splitlines()[0] if msg else type(exc).__name__}") from None
+    return ser
+
+
+@dataclass
+class _Seg:
+    off: int
+    end: int
+    frame: bytes
+    sent_at: float = 0.0
+    deadline: float = 0.0
+    tx: int = 0
+    tries: int = 0
+
+
+class LinkClient:
+    """A ZGL/1 connection to a controller.
+
+    ``timeout``: seconds allowed beyond the line time for a reply (s). ``retries``: times a
+    frame is sent again before giving up. ``baud``: line rate, also used to budget timeouts
+    for bytes queued on the line (10 bits per byte).
+    """
+
+    def __init__(self, port_url: str, baud: int = 115200, timeout: float = 0.5, retries: int = 16,
+                 exclusive: bool = True, long_timeout: float = 15.0) -> None:
+        self.url = port_url
+        self.baud = baud
+        self.timeout = float(timeout)
+        self.retries = int(retries)
+        self.exclusive = exclusive
+        self.long_timeout = float(long_timeout)
+        self.byte_time = 10.0 / baud if baud else 0.0
+        self.ser: serial.SerialBase | None = None
+        self._split = LineSplitter()
+        self._tag = int.from_bytes(os.urandom(2), "big") or 1
+        self._wire_free = 0.0
+        self.wire_bytes = 0
+        self.bad_frames = 0
+        self.last_rx = 0.0
+        self.console: list[bytes] = []
+        self.info: ControllerInfo | None = None
+
+    # ------------------------------------------------------------------ port
+    def open(self) -> "LinkClient":
+        if self.ser is None:
+            self.ser = open_port(self.url, self.baud, self.exclusive)
+            sock = getattr(self.ser, "_socket", None)
+            self._sock = sock
+            self._fd = sock.fileno() if sock is not None else getattr(self.ser, "fd", None)
+        return self
+
+    def close(self) -> None:
+        if self.ser is not None:
+            try:
+                self.ser.close()
+            except Exception:
+                pass
+            self.ser = None
+
+    def __enter__(self) -> "LinkClient":
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _write(self, data: bytes) -> None:
+        assert self.ser is not None
+        now = time.monotonic()
+        self._wire_free = max(self._wire_free, now) + len(data) * self.byte_time
+        self.wire_bytes += len(data)
+        try:
+            self.ser.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise NoReplyError(f"port {self.url} failed while writing: {exc}") from None
+
+    def _recv(self, timeout: float) -> bytes:
+        assert self.ser is not None
+        if self._fd is None:  # a handler without a file descriptor (e.g. loop://)
+            self.ser.timeout = timeout
+            n = self.ser.in_waiting
+            return self.ser.read(n or 1)
+        r, _, _ = select.select([self._fd], [], [], max(0.0, timeout))
+        if not r:
+            return b""
+        try:
+            if self._sock is not None:
+                data = self._sock.recv(65536)
+                if not data:
+                    raise NoReplyError(f"port {self.url}: connection closed by the controller")
+                return data
+            return self.ser.read(self.ser.in_waiting or 1)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except (serial.SerialException, OSError) as exc:
+            raise NoReplyError(f"port {self.url} failed while reading: {exc}") from None
+
+    def _frames(self, until: float) -> list[Frame]:
+        """Wait until ``until`` (monotonic s) for at least one valid frame; return all received."""
+        out: list[Frame] = []
+        while True:
+            now = time.monotonic()
+            data = self._recv(until - now)
+            if data:
+                for line in self._split.feed(data):
+                    body = decode_frame(line)
+                    if body is None:
+                        self.bad_frames += 1
+                        self.console.append(line)
+                        continue
+                    out.append(Frame.parse(body))
+                if out:
+                    self.last_rx = time.monotonic()
+                    return out
+            if time.monotonic() >= until:
+                return out
+
+    # ------------------------------------------------------------------ requests
+    def _next_tag(self) -> bytes:
+        self._tag = (self._tag % 0xFFFF) + 1
+        return b"%x" % self._tag
+
+    def _line_time(self, nbytes: int) -> float:
+        return nbytes * self.byte_time
+
+    def request(self, kind: str, rest: bytes = b"", *, what: str = "request",
+                timeout: float | None = None, retries: int | None = None) -> bytes:
+        """Send a tagged request; return the text of its ``R`` reply.
+
+        Raises :class:`NoReplyError` after ``retries`` unanswered resends and
+        :class:`ControllerRefusedError` on an ``E`` reply.
+        """
+        self.open()
+        tag = self._next_tag()
+        body = kind.encode() + tag + (b" " + rest if rest else b"")
+        frame = encode_frame(body)
+        timeout = self.timeout if timeout is None else timeout
+        retries = self.retries if retries is None else retries
+        for _attempt in range(retries + 1):
+            self._write(frame)
+            until = self._wire_free + self._line_time(_REPLY_BUDGET) + timeout
+            while time.monotonic() < until:
+                for fr in self._frames(until):
+                    if fr.kind not in "RE":
+                        continue
+                    ftag, _, text = fr.rest.partition(b" ")
+                    if fr.kind == "E" and ftag == b"0":
+                        code, _, msg = text.partition(b" ")
+                        if code == b"%d" % ErrorCode.BUSY:
+                            raise PortBusyError(f"port {self.url} is busy: {unescape(msg).decode()}")
+                    if ftag != tag:
+                        continue
+                    if fr.kind == "R":
+                        return text
+                    code_b, _, msg = text.partition(b" ")
+                    try:
+                        code = int(code_b)
+                        name = ErrorCode(code).name
+                    except ValueError:
+                        code, name = 0, "?"
+                    message = unescape(msg).decode("utf-8", "replace") or ERROR_TEXT.get(code, "")
+                    raise ControllerRefusedError(
+                        f"controller refused {what}: error {code} {name}: {message}", code)
+        raise NoReplyError(
+            f"no reply from the controller at {self.url} to {what} after {retries + 1} tries "
+            f"({timeout:g} s each; check the port and the baud rate {self.baud})")
+
+    def hello(self, retries: int | None = None) -> ControllerInfo:
+        """Ping the controller; returns what it reports about itself."""
+        text = self.request("P", what="ping", retries=3 if retries is None else retries)
+        f = text.decode("ascii", "replace").split()
+        if len(f) < 5 or not f[0].startswith("ZGL"):
+            raise LinkError(f"unexpected hello reply from {self.url}: {text!r}")
+        self.info = ControllerInfo(protocol=f[0], boot=f[1], program=None if f[2] == "-" else f[2],
+                                   running=f[3] == "1", tick=int(f[4], 16),
+                                   axes=int(f[5]) if len(f) > 5 else 8)
+        return self.info
+
+    def command(self, line: str, *, timeout: float | None = None) -> Reply:
+        """Run one online command (controller style, e.g. ``?DPOS(0)``, ``UNITS(3)=1000``)."""
+        text = self.request("X", escape(line.encode("utf-8")), what=f"command {line!r}", timeout=timeout)
+        tick_b, _, rest = text.partition(b" ")
+        return Reply(hexint(tick_b), unescape(rest).decode("utf-8", "replace"))
+
+    def run(self) -> int:
+        """Start the committed program; returns the tick it started at."""
+        return self.command("RUN", timeout=self.long_timeout).tick
+
+    def stop(self) -> int:
+        """Stop the running program; returns the tick."""
+        return self.command("STOP").tick
+
+    def dpos(self, axis: int) -> float:
+        """``?DPOS(axis)``: commanded position of one axis, user units."""
+        return float(self.command(f"?DPOS({int(axis)})").text.split()[0])
+
+    def all_dpos(self) -> tuple[int, list[float]]:
+        """``?*DPOS``: (controller tick, commanded position of every axis)."""
+        r = self.command("?*DPOS")
+        return r.tick, [float(v) for v in r.text.split()]
+
+    def idle(self, axis: int) -> bool:
+        """``?IDLE(axis)``: True when the axis has finished its moves (controller answers -1)."""
+        return float(self.command(f"?IDLE({int(axis)})").text.split()[0]) != 0.0
+
+    # ------------------------------------------------------------------ upload
+    def upload(self, data: bytes, *, window: int = 16, progress: ProgressFn | None = None,
+               max_segment: int = 480, min_segment: int = 16, stop_running: bool = True,
+               commit_timeout: float | None = None) -> UploadResult:
+        """Stage ``data`` on the controller and commit it (see module doc). Does not check the
+        program locally: :func:`upload` does."""
+        if window < 1:
+            raise ValueError("window must be >= 1")
+        t0 = time.monotonic()
+        self.open()
+        info = self.hello()
+        previous = info.program
+        sha = hashlib.sha256(data).hexdigest()
+        uid = sha[:UID_LEN]
+        n = len(data)
+        attempts = 0
+        total_retries = total_naks = total_frames = sent_bytes = 0
+        transfer = 0.0
+        resumed_from = -1
+        while True:
+            attempts += 1
+            reply = self.request("U", b"%s %x" % (uid.encode(), n), what="upload start")
+            cum_b, _, boot_b = reply.partition(b" ")
+            cum = hexint(cum_b)
+            boot = boot_b.decode()
+            if boot != info.boot:
+                info = self.hello()
+            if resumed_from < 0:
+                resumed_from = cum
+            t1 = time.monotonic()
+            stats = self._send_data(data, cum, window, progress, max_segment, min_segment,
+                                    previous, info.boot)
+            transfer += time.monotonic() - t1
+            total_retries += stats["retries"]
+            total_naks += stats["naks"]
+            total_frames += stats["frames"]
+            sent_bytes += stats["bytes"]
+            if stop_running and self.hello().running:
+                self.stop()
+            try:
+                committed = self.request("C", b"%s %s" % (uid.encode(), sha.encode()), what="commit",
+                                         timeout=self.long_timeout if commit_timeout is None else commit_timeout,
+                                         retries=min(self.retries, 3)).decode()
+            except ControllerRefusedError as exc:
+                if exc.code == ErrorCode.HASH_MISMATCH and attempts < 2:
+                    continue  # staging was discarded: send everything again, once
+                if exc.code == ErrorCode.NO_SESSION:
+                    raise ControllerResetError(
+                        f"controller restarted before the commit; {self._kept(previous)}") from None
+                raise ControllerRefusedError(f"{exc}; {self._kept(previous)}", exc.code) from None
+            if committed != sha:
+                raise ControllerRefusedError(
+                    f"controller committed {committed[:UID_LEN]} instead of {uid}", 0)
+            if progress is not None:
+                progress(n, n)
+            return UploadResult(
+                bytes=n, seconds=time.monotonic() - t0, transfer_seconds=transfer,
+                retries=total_retries, resumed_from=resumed_from,
+                resumed_line=data.count(b"\n", 0, resumed_from), committed=sha, previous=previous,
+                wire_bytes=self.wire_bytes, frames=total_frames, naks=total_naks, window=window,
+                bytes_sent=sent_bytes)
+
+    @staticmethod
+    def _kept(previous: str | None) -> str:
+        return (f"the controller keeps its previous program ({previous})" if previous
+                else "the controller still has no committed program")
+
+    def _segment(self, data: bytes, off: int, size: int) -> _Seg:
+        end = min(len(data), off + size)
+        nl = data.rfind(b"\n", off, end)  # as many whole program lines as fit, else part of one
+        if nl >= 0:
+            end = nl + 1
+        chunk = data[off:end]
+        if chunk.endswith(b"\r\n"):
+            kind, payload = b"M", chunk[:-2]
+        elif chunk.endswith(b"\n"):
+            kind, payload = b"L", chunk[:-1]
+        else:
+            kind, payload = b"D", chunk
+        return _Seg(off, end, encode_frame(kind + b"%x " % off + escape(payload)))
+
+    def _send_data(self, data: bytes, start: int, window: int, progress: ProgressFn | None,
+                   max_segment: int, min_segment: int, previous: str | None, boot: str) -> dict:
+        n = len(data)
+        seg_size = max_segment
+        clean = 0
+        next_off = start
+        unacked: dict[int, _Seg] = {}
+        tx = 0
+        stats = {"retries": 0, "naks": 0, "frames": 0, "bytes": 0}
+        ack_time = self._line_time(16)
+        self.last_rx = time.monotonic()
+        last_done = -1
+        resend: list[_Seg] = []
+
+        def done_bytes() -> int:
+            return min(unacked) if unacked else next_off
+
+        def transmit(segs: list[_Seg]) -> None:
+            nonlocal tx
+            if not segs:
+                return
+            batch = bytearray()
+            now = time.monotonic()
+            free = max(self._wire_free, now)
+            for s in segs:
+                tx += 1
+                s.tx = tx
+                s.sent_at = now
+                free += len(s.frame) * self.byte_time
+                s.deadline = free + ack_time + self.timeout
+                batch += s.frame
+            self._write(bytes(batch))
+
+        def lost(s: _Seg) -> None:
+            """Schedule ``s`` for retransmission, split to the current frame size."""
+            nonlocal seg_size, clean
+            clean = 0
+            seg_size = max(min_segment, seg_size // 2)
+            del unacked[s.off]
+            s.tries += 1
+            stats["retries"] += 1
+            if s.tries > self.retries:
+                line = data.count(b"\n", 0, s.off) + 1
+                raise RetriesExhaustedError(
+                    f"program bytes {s.off}..{s.end} (line {line}) not acknowledged after "
+                    f"{self.retries} retries ({stats['naks']} bad-checksum NAKs); "
+                    f"{self._kept(previous)}; run again to resume from byte {done_bytes()}")
+            off = s.off
+            while off < s.end:
+                piece = self._segment(data[:s.end], off, seg_size)
+                piece.tries = s.tries
+                piece.tx = 1 << 62           # not sent yet: neither "earlier" than any ACK ...
+                piece.deadline = float("inf")  # ... nor timed out
+                unacked[piece.off] = piece
+                resend.append(piece)
+                off = piece.end
+
+        while next_off < n or unacked:
+            # fill the window: retransmissions first, then new data
+            batch = [s for s in resend if s.off in unacked and unacked[s.off] is s]
+            resend.clear()
+            while next_off < n and len(unacked) < window:
+                s = self._segment(data, next_off, seg_size)
+                unacked[s.off] = s
+                batch.append(s)
+                next_off = s.end
+                stats["frames"] += 1
+                stats["bytes"] += s.end - s.off
+            transmit(batch)
+            if not unacked:
+                break
+            deadline = min(s.deadline for s in unacked.values())
+            frames = self._frames(deadline)
+            now = time.monotonic()
+            for fr in frames:
+                if fr.kind == "A":
+                    f = fr.rest.split(b" ")
+                    if len(f) != 3:
+                        continue
+                    cum, off, ln = hexint(f[0]), hexint(f[1]), hexint(f[2])
+                    acked = [s for s in unacked.values()
+                             if (off <= s.off and s.end <= off + ln) or s.end <= cum]
+                    if not acked:
+                        continue
+                    newest = max(s.tx for s in acked)
+                    for s in acked:
+                        del unacked[s.off]
+                        if s.tries == 0:
+                            clean += 1
+                    if clean >= 16 and seg_size < max_segment:
+                        seg_size, clean = min(max_segment, seg_size * 2), 0
+                    # FIFO line: anything sent before the frame just ACKed and still unACKed is lost
+                    for s in [s for s in unacked.values() if s.tx < newest]:
+                        lost(s)
+                elif fr.kind == "N":
+                    stats["naks"] += 1
+                    f = fr.rest.split(b" ")
+                    code = int(f[1]) if len(f) > 1 and f[1].isdigit() else 0
+                    if code == ErrorCode.NO_SESSION:
+                        raise self._reset_error(done_bytes(), n, previous, boot)
+                    if code == ErrorCode.RANGE:
+                        raise ControllerRefusedError(
+                            f"controller refused program data: error {code} RANGE; {self._kept(previous)}", code)
+                    if code == ErrorCode.BAD_FRAME and len(f) > 2:
+                        s = unacked.get(hexint(f[2]))
+                        if s is not None and now - s.sent_at > self._line_time(len(s.frame)):
+                            lost(s)
+            now = time.monotonic()
+            for s in [s for s in unacked.values() if now >= s.deadline]:
+                lost(s)
+            if now - self.last_rx > 3 * self.timeout + self._line_time(2 * max_segment + 64):
+                raise NoReplyError(
+                    f"no reply from the controller at {self.url} for {now - self.last_rx:.1f} s during "
+                    f"the upload ({done_bytes()} of {n} bytes acknowledged): link cut?; "
+                    f"{self._kept(previous)}; run again to resume")
+            d = done_bytes()
+            if progress is not None and d != last_done:
+                last_done = d
+                progress(d, n)
+        return stats
+
+    def _reset_error(self, done: int, n: int, previous: str | None, boot: str) -> ControllerResetError:
+        try:
+            new = self.hello(retries=2).boot
+            how = f"boot id {boot} -> {new}"
+        except LinkError:
+            how = "session lost"
+        return ControllerResetError(
+            f"controller restarted during the upload ({how}) at byte {done} of {n}; staged data lost; "
+            f"{self._kept(previous)}; run the upload again")
+
+
+def upload(program_text: str | bytes, port_url: str, baud: int = 115200, window: int = 16,
+           progress: ProgressFn | None = None, timeout: float = 0.5, retries: int = 16, *,
+           run: bool = False, filename: str = "<program>", check: bool = True,
+           max_segment: int = 480) -> UploadResult:
+    """Parse-check ``program_text`` locally, then upload and commit it over ``port_url``.
+
+    ``progress(bytes_done, bytes_total)`` is called as ACKs arrive. ``run`` starts the program
+    after the commit. A program that does not parse raises :class:`ProgramError` before the
+    port is opened. On failure the controller keeps its previous program and the error says so.
+    """
+    data = program_text.encode("utf-8") if isinstance(program_text, str) else bytes(program_text)
+    if check:
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ProgramError(f"{filename}: not UTF-8 text ({exc.reason} at byte {exc.start}); nothing sent") from None
+        check_program(text, filename)
+    with LinkClient(port_url, baud=baud, timeout=timeout, retries=retries) as link:
+        result = link.upload(data, window=window, progress=progress, max_segment=max_segment)
+        if run:
+            link.run()
+            result.ran = True
+        return result

@@ -1,0 +1,212 @@
+"""Modbus RTU path to a real ZMC432 (or the simulated one): write a pulse table into holding
+registers for the resident ``player`` program, read it back, and only then set the start flag.
+
+All Modbus framing, CRC and request/response handling is pymodbus's (``ModbusSerialClient``,
+RTU framer); the register layout is :class:`codegen.modbus_map.ModbusMap`, the one map the
+player template reads too. The serial ports of a ZMC432 are Modbus RTU slaves with station
+address 1 by default (seen); the baud rate default is **assumed** 38400 8N1.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from codegen.modbus_map import DEFAULT_MAP, ModbusMap
+
+from . import __name__ as _pkg  # noqa: F401  (registers zmcsim://)
+from .client import open_port
+from .errors import ControllerRefusedError, LinkError, NoReplyError, VerifyError
+
+#: Registers per write request (the Modbus limit for function 16 is 123).
+WRITE_CHUNK = 120
+#: Registers per read request (the Modbus limit for function 3 is 125).
+READ_CHUNK = 125
+#: **assumed** default baud rate of the ZMC432 serial ports (zmc432.md).
+DEFAULT_BAUD = 38400
+
+
+@dataclass(frozen=True)
+class ModbusUploadResult:
+    """Outcome of :func:`upload_table`. Seconds are wall seconds."""
+
+    rows: int
+    axes: int
+    registers: int        #: registers written (header + table)
+    seconds: float
+    verified: bool        #: read-back matched every register
+    started: bool         #: start flag written
+
+
+def load_pulses(path: str | Path):
+    """Read ``NAME.pulses.csv`` as a :class:`codegen.pulses.PulseTable` (one-line errors)."""
+    from codegen.errors import ZmcGaitError
+    from codegen.pulses import PulseTable
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise LinkError(f"cannot read pulse table {path}: {exc.strerror or exc}") from None
+    try:
+        return PulseTable.from_csv(text)
+    except ZmcGaitError as exc:
+        raise LinkError(f"{path}: {exc}") from None
+
+
+def table_registers(positions: np.ndarray, ticks_per_row: int, cycles: int,
+                    modbus_map: ModbusMap = DEFAULT_MAP) -> list[tuple[int, list[int]]]:
+    """The (start register, values) blocks that describe a table to the player."""
+    pos = np.asarray(positions, dtype=np.int64)
+    rows, axes = pos.shape
+    header = {modbus_map.rows_reg: rows, modbus_map.ticks_reg: ticks_per_row,
+              modbus_map.cycles_reg: cycles, modbus_map.axes_reg: axes}
+    for reg, v in header.items():
+        if not 0 <= v <= 0xFFFF:
+            raise LinkError(f"value {v} for register {reg} does not fit in 16 bits")
+    blocks = [(reg, [int(v)]) for reg, v in sorted(header.items())]
+    blocks.append((modbus_map.table_reg, [int(v) for v in modbus_map.encode_table(pos)]))
+    return blocks
+
+
+def _chunks(blocks: list[tuple[int, list[int]]], size: int) -> list[tuple[int, list[int]]]:
+    merged: list[tuple[int, list[int]]] = []
+    for start, vals in sorted(blocks):
+        if merged and merged[-1][0] + len(merged[-1][1]) == start:
+            merged[-1] = (merged[-1][0], merged[-1][1] + vals)
+        else:
+            merged.append((start, list(vals)))
+    out = []
+    for start, vals in merged:
+        for i in range(0, len(vals), size):
+            out.append((start + i, vals[i:i + size]))
+    return out
+
+
+class _Bus:
+    """Thin wrapper: pymodbus client calls turned into our one-line errors."""
+
+    def __init__(self, port_url: str, baud: int, unit: int, timeout: float, retries: int) -> None:
+        from pymodbus.client import ModbusSerialClient
+        from pymodbus.framer import FramerType
+
+        open_port(port_url, baud).close()  # unknown / busy port: our one-line PortError
+        logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+        self.url, self.unit, self.baud = port_url, unit, baud
+        self.client = ModbusSerialClient(port=port_url, framer=FramerType.RTU, baudrate=baud,
+                                         timeout=timeout, retries=retries)
+        if not self.client.connect():
+            raise NoReplyError(f"cannot open Modbus port {port_url}")
+
+    def close(self) -> None:
+        self.client.close()
+
+    def _call(self, what: str, fn: Callable, *args, **kw):
+        from pymodbus.exceptions import ModbusException
+
+        try:
+            rr = fn(*args, device_id=self.unit, **kw)
+        except ModbusException as exc:
+            raise NoReplyError(f"no Modbus reply from unit {self.unit} at {self.url} to {what} "
+                               f"(check port, unit and baud rate {self.baud}): {str(exc).splitlines()[0]}") from None
+        if rr.isError():
+            code = getattr(rr, "exception_code", 0)
+            raise ControllerRefusedError(f"Modbus unit {self.unit} refused {what}: exception code {code}", int(code or 0))
+        return rr
+
+    def read(self, start: int, count: int, size: int = READ_CHUNK) -> list[int]:
+        """Read ``count`` registers; a request that gets no reply is split in halves and retried."""
+        out: list[int] = []
+        for i in range(0, count, size):
+            n = min(size, count - i)
+            try:
+                rr = self._call(f"read of registers {start + i}..{start + i + n - 1}",
+                                self.client.read_holding_registers, start + i, count=n)
+            except NoReplyError:
+                if n <= 8:
+                    raise
+                out.extend(self.read(start + i, n, max(8, n // 2)))
+                continue
+            if len(rr.registers) != n:
+                raise VerifyError(f"Modbus read of {n} registers at {start + i} returned {len(rr.registers)}")
+            out.extend(int(v) for v in rr.registers)
+        return out
+
+    def write(self, start: int, values: list[int]) -> None:
+        """Write registers; a request that gets no reply is split in halves and retried (noisy line)."""
+        try:
+            self._call(f"write of registers {start}..{start + len(values) - 1}",
+                       self.client.write_registers, start, values)
+        except NoReplyError:
+            if len(values) <= 8:
+                raise
+            h = len(values) // 2
+            self.write(start, values[:h])
+            self.write(start + h, values[h:])
+
+
+def upload_table(positions: np.ndarray, ticks_per_row: int, port_url: str, *, baud: int = DEFAULT_BAUD,
+                 unit: int = 1, cycles: int = 1, modbus_map: ModbusMap = DEFAULT_MAP,
+                 timeout: float = 0.5, retries: int = 3, start: bool = True,
+                 progress: Callable[[int, int], None] | None = None) -> ModbusUploadResult:
+    """Write ``positions`` (rows × axes pulses, closing row included) for the player, verify, start.
+
+    ``ticks_per_row``: servo periods between rows. ``cycles``: cycles the player plays (0 = until
+    stopped). The start flag is written only after every register read back equal; on any failure
+    the flag stays clear, so the player never starts on a wrong table. ``progress(done, total)``
+    counts registers written then read.
+    """
+    t0 = time.monotonic()
+    pos = np.asarray(positions, dtype=np.int64)
+    if pos.ndim != 2 or pos.shape[0] < 2:
+        raise LinkError("pulse table needs at least two rows")
+    blocks = table_registers(pos, ticks_per_row, cycles, modbus_map)
+    writes = _chunks(blocks, WRITE_CHUNK)
+    total = sum(len(v) for _, v in writes)
+    bus = _Bus(port_url, baud, unit, timeout, retries)
+    try:
+        flag = bus.read(modbus_map.flag_reg, 1)[0]
+        status = bus.read(modbus_map.status_reg, 1)[0]
+        if flag == modbus_map.flag_start or status == modbus_map.status_running:
+            raise ControllerRefusedError(
+                f"player on unit {unit} is busy (flag {flag}, status {status}); table not written", 0)
+        done = 0
+        for start_reg, vals in writes:
+            bus.write(start_reg, vals)
+            done += len(vals)
+            if progress:
+                progress(done, 2 * total)
+        for start_reg, vals in writes:
+            got = bus.read(start_reg, len(vals))
+            for i, (w, g) in enumerate(zip(vals, got)):
+                if w != g:
+                    reg = start_reg + i
+                    where = ""
+                    if reg >= modbus_map.table_reg:
+                        k = (reg - modbus_map.table_reg) // 2
+                        where = f" (row {k // pos.shape[1]}, axis column {k % pos.shape[1]})"
+                    raise VerifyError(f"Modbus read-back mismatch at register {reg}{where}: wrote {w}, "
+                                      f"read {g}; start flag not set, the player keeps waiting")
+            done += len(vals)
+            if progress:
+                progress(done, 2 * total)
+        if start:
+            bus.write(modbus_map.flag_reg, [modbus_map.flag_start])
+        return ModbusUploadResult(rows=pos.shape[0], axes=pos.shape[1], registers=total,
+                                  seconds=time.monotonic() - t0, verified=True, started=start)
+    finally:
+        bus.close()
+
+
+def read_status(port_url: str, *, baud: int = DEFAULT_BAUD, unit: int = 1,
+                modbus_map: ModbusMap = DEFAULT_MAP, timeout: float = 0.5, retries: int = 3) -> dict[str, int]:
+    """Read the player's flag and status registers."""
+    bus = _Bus(port_url, baud, unit, timeout, retries)
+    try:
+        return {"flag": bus.read(modbus_map.flag_reg, 1)[0], "status": bus.read(modbus_map.status_reg, 1)[0]}
+    finally:
+        bus.close()

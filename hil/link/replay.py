@@ -1,0 +1,209 @@
+"""Hardware-in-the-loop replay over the serial link (``zmc-gait hil serial``).
+
+Upload a program, RUN it, sample ``?*DPOS`` while it runs, then validate.
+
+Timing and alignment: every ZGL/1 reply to an online command carries the controller's own
+servo tick at which the command ran, so a sample is (tick, positions) in the controller's
+clock, never a wall-clock guess. Line and host latency only decide *which* ticks get sampled
+(about one sample per round trip: ~7 ms at 115200 baud for eight axes), not the values
+compared, so against the simulated controller the tolerance is 0 pulses. The chain of checks:
+
+1. ``samples_match_replay``: every sample equals, within ``tolerance`` pulses, the commanded
+   position at the same tick of a local deterministic replay of the same program
+   (``SimulatedController``);
+2. the validator (:func:`hil.validate.validate`) checks that replay's full per-tick trace
+   against the pulse table and the robot's limits.
+
+For a controller whose replies carry no tick, a sample is only known to lie between the send
+and the receive of its query; the tolerance would then have to cover ``round trip × peak
+pulse rate`` (e.g. 7 ms × 20 kpulse/s = 140 pulses) - that is why the protocol carries the tick.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .client import LinkClient, UploadResult, check_program
+from .errors import LinkError, ProgramError
+
+
+@dataclass
+class Check:
+    """One check of the replay report."""
+
+    name: str
+    passed: bool
+    detail: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "passed": bool(self.passed), "detail": self.detail}
+
+
+@dataclass
+class SerialReport:
+    """Result of :func:`replay_serial`. Ticks are controller servo periods."""
+
+    upload: UploadResult
+    ticks: np.ndarray            #: (n,) int64, controller tick of each sample
+    dpos: np.ndarray             #: (n, axes) float64, sampled commanded positions
+    wall: np.ndarray             #: (n,) float64, wall seconds since RUN when each reply arrived
+    checks: list[Check] = field(default_factory=list)
+    timing: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def as_dict(self) -> dict[str, Any]:
+        u = self.upload
+        return {
+            "passed": self.passed,
+            "checks": [c.as_dict() for c in self.checks],
+            "timing": self.timing,
+            "upload": {"bytes": u.bytes, "seconds": u.seconds, "retries": u.retries,
+                       "resumed_from": u.resumed_from, "committed": u.committed},
+            "samples": {"count": int(len(self.ticks)),
+                        "ticks": [int(t) for t in self.ticks[:10000]]},
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.as_dict(), indent=2) + "\n"
+
+
+def _validate(trace: Any, table: Any, robot: Any, manifest: Path | None) -> list[Check]:
+    from hil.validate import plan_from_manifest, validate  # the simulated-controller issue's validator
+
+    planned = cycles = None
+    if manifest is not None and manifest.exists():
+        m = json.loads(manifest.read_text(encoding="utf-8"))
+        planned = plan_from_manifest(m)
+        cycles = m.get("inputs", {}).get("cycles")
+    report = validate(trace, table, robot, planned=planned, cycles=cycles)
+    out = []
+    for c in report.checks:
+        get = c.get if isinstance(c, dict) else (lambda k, c=c: getattr(c, k))
+        out.append(Check(str(get("name")), bool(get("passed")), str(get("detail"))))
+    return out
+
+
+def replay_serial(program: str | Path, port_url: str, *, pulses: str | Path | None = None,
+                  seconds: float = 10.0, baud: int = 115200, robot: Any = None,
+                  tolerance: float = 0.0, timeout: float = 0.5, retries: int = 16,
+                  window: int = 16, progress: Callable[[int, int], None] | None = None,
+                  min_interval: float = 0.0, print_resolution: float = 1e-4) -> SerialReport:
+    """Upload ``program``, run it, sample ``?*DPOS`` for up to ``seconds`` of controller time
+    (or until it ends), stop it, and validate (see module doc). ``tolerance`` in pulses.
+    Without ``pulses`` the ``NAME.pulses.csv`` beside the program is used if present.
+    ``min_interval``: least wall seconds between samples (0 = as fast as the line allows).
+    ``print_resolution``: resolution of the controller's printed numbers (PRINT shows up to 4
+    decimals), so a sample may differ from the replay by half of it on top of ``tolerance``.
+    """
+    path = Path(program)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise LinkError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ProgramError(f"{path}: not UTF-8 text; nothing sent") from None
+    check_program(text, str(path))
+    table = None
+    pulses_path = Path(pulses) if pulses else path.with_name(path.name.removesuffix(".bas") + ".pulses.csv")
+    if pulses is not None or pulses_path.exists():
+        from .modbus import load_pulses
+        table = load_pulses(pulses_path)
+
+    ticks: list[int] = []
+    rows: list[list[float]] = []
+    wall: list[float] = []
+    with LinkClient(port_url, baud=baud, timeout=timeout, retries=retries) as link:
+        up = link.upload(data, window=window, progress=progress)
+        period = 0.001
+        start_tick = link.run()
+        t0 = time.monotonic()
+        up.ran = True
+        limit_tick = start_tick + int(round(seconds / period))
+        n = 0
+        while True:
+            tick, pos = link.all_dpos()
+            ticks.append(tick)
+            rows.append(pos)
+            wall.append(time.monotonic() - t0)
+            n += 1
+            if tick >= limit_tick:
+                break
+            if n % 20 == 0 and not link.hello().running:
+                tick, pos = link.all_dpos()  # final position after the program ended
+                ticks.append(tick)
+                rows.append(pos)
+                wall.append(time.monotonic() - t0)
+                break
+            if min_interval:
+                time.sleep(min_interval)
+        link.stop()
+
+    t = np.asarray(ticks, dtype=np.int64)
+    d = np.asarray(rows, dtype=np.float64)
+    w = np.asarray(wall, dtype=np.float64)
+    report = SerialReport(up, t, d, w)
+    gaps = np.diff(t) if len(t) > 1 else np.zeros(0, dtype=np.int64)
+    report.timing = {
+        "alignment": "each sample carries the controller tick at which ?*DPOS ran; compared at that exact tick",
+        "tolerance_pulses": tolerance,
+        "samples": int(len(t)),
+        "first_tick": int(t[0]) if len(t) else None,
+        "last_tick": int(t[-1]) if len(t) else None,
+        "mean_ticks_between_samples": float(gaps.mean()) if len(gaps) else None,
+        "max_ticks_between_samples": int(gaps.max()) if len(gaps) else None,
+        "wall_seconds": float(w[-1]) if len(w) else 0.0,
+        "servo_period_s": period,
+    }
+
+    # local deterministic replay of the same program, to the last sampled tick
+    from hil.controller import SimulatedController
+
+    ref = SimulatedController()
+    ref.load(text, filename=str(path))
+    ref.start()
+    last = int(t.max()) if len(t) else 0
+    ref.advance(max(seconds, (last + 1) * period))  # the whole run, as `hil sim --seconds` would
+    trace = ref.trace
+    tt = np.asarray(trace.ticks, dtype=np.int64)
+    td = np.asarray(trace.dpos, dtype=np.float64)
+    idx = np.searchsorted(tt, t)
+    ok_idx = (idx < len(tt)) & (tt[np.minimum(idx, len(tt) - 1)] == t)
+    if not ok_idx.all():
+        k = int(np.flatnonzero(~ok_idx)[0])
+        report.checks.append(Check("samples_match_replay", False,
+                                   f"sample tick {int(t[k])} not in the local replay (ticks {tt[0]}..{tt[-1]})"))
+    else:
+        axes = min(d.shape[1], td.shape[1]) if d.ndim == 2 else 0
+        err = np.abs(d[:, :axes] - td[idx][:, :axes])
+        allowed = tolerance + 0.5 * print_resolution * (1 + 1e-6)
+        worst = np.unravel_index(int(np.argmax(err)), err.shape) if err.size else (0, 0)
+        if err.size and err[worst] > allowed:
+            i, a = int(worst[0]), int(worst[1])
+            bad = int((err > allowed).any(axis=1).sum())
+            report.checks.append(Check(
+                "samples_match_replay", False,
+                f"{bad} of {len(t)} samples differ: axis {a} at tick {int(t[i])}: controller {d[i, a]:g}, "
+                f"replay {td[idx[i], a]:.6g} (tolerance {tolerance:g} + print resolution {print_resolution:g}/2)"))
+        else:
+            report.checks.append(Check(
+                "samples_match_replay", True,
+                f"{len(t)} samples over ticks {int(t[0])}..{int(t[-1])} equal the replay at their ticks "
+                f"(worst {float(err.max()) if err.size else 0.0:.3g}; allowed {tolerance:g} + print resolution {print_resolution:g}/2)"))
+    if table is not None:
+        from codegen.robot import default_robot
+        manifest = pulses_path.with_name(pulses_path.name.removesuffix(".pulses.csv") + ".manifest.json")
+        report.checks.extend(_validate(trace, table, robot or default_robot(), manifest))
+    else:
+        report.checks.append(Check("pulse_table", True, "no pulse table given or found: table checks skipped"))
+    return report

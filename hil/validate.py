@@ -1,0 +1,967 @@
+"""Validate a replayed controller trace against its pulse table and the planned gait.
+
+:func:`validate` is a pure function, in the spirit of a step-sequence checker:
+it takes what the (simulated) controller output at every servo tick, the pulse
+table the program was generated from and the robot, and returns a
+:class:`Report` of named :class:`Check` results.  Every failed check names the
+axis (and motor), the servo tick and the expected and actual values.
+
+Positions are pulses throughout (``Trace.pulses()`` = DPOS · UNITS), times are
+servo ticks (row ``k`` of a trace is DPOS at the end of tick ``k``, row 0 the
+initial state), rates pulses/s, accelerations pulses/s², foot positions mm.
+
+The checks, in report order (``-`` marks the ones that need no table):
+
+``segment_ends``
+    Where the table starts in the trace (tick ``t0``, see :func:`locate_table`),
+    then the replayed position equals the table **exactly** at every segment end
+    of every cycle: tick ``t0 + c·cycle_ticks + k·dt_ticks`` holds row ``k``.
+    "Exactly" means within :attr:`Tolerances.position_pulses` (1e-6 pulse, float64
+    noise of ``DPOS·UNITS``): any tampering by a whole pulse fails.
+``closure``
+    Every cycle ends exactly on row 0, and the table's closing row is row 0.
+``pulse_rate`` -
+    Peak per-tick rate ``|Δp|/servo_period`` of each axis ≤ ``motor.max_pulse_hz``.
+    Inside a ``MOVE_PTABS`` segment the per-tick rate is the segment's constant
+    rate, so this is the rate the drive sees.
+``accel`` -
+    Inside the table, acceleration is measured on **segment-average velocities**,
+    ``(v[s+1] - v[s]) / dt`` with ``v[s] = Δp over segment s / dt`` (the definition of
+    :func:`codegen.pulses.segment_accels`, here on the replayed positions, seams
+    between cycles and the start from / stop to standstill included).  Per-tick
+    differences are the wrong measure for a piecewise-linear trace: velocity is
+    constant for ``dt_ticks`` ticks and then steps, so the per-tick second
+    difference puts the whole row-boundary velocity change into one servo period
+    and reads ``dt_ticks`` times the acceleration of the planned motion (and grows
+    without bound as the servo period shrinks): it measures the interpolation, not
+    the motion.  The approach moves (trapezoidal ``MOVEABS`` before and after the
+    table) are checked per tick against ``controller.approach_accel``: their
+    velocity changes every tick, so there the per-tick measure is the profile's
+    acceleration.  Without a table the trace is split into runs of constant
+    per-tick velocity and the acceleration between runs is Δv over the mean run
+    duration (per tick for trapezoids, per segment for ``MOVE_PTABS``), against
+    ``motor.max_accel``.
+``soft_limits`` -
+    Every replayed position, as a crank angle, inside the motor's soft limits.
+``phase``
+    Legs keep the gait's phase relation: the decoded foot of leg i at row r
+    equals that of leg j at row ``r + (φj - φi)·rows_per_cycle`` (mod the cycle),
+    compared at segment ends, where only quantisation separates them; bound:
+    the sum of the two legs' quantisation bounds (see ``foot_path``).
+``loop_seam``
+    No velocity step at the loop seam (last segment of a cycle to the first of the
+    next) beyond the largest step inside the cycle: ``seam ≤ seam_factor · max_inside
+    + seam_quant_pulses / dt`` per axis.  The seam is one more row boundary of the
+    same smooth periodic curve, so a correct table steps there by about
+    ``|a(0)|·dt``, no more than the largest ``|a|·dt`` inside the cycle (the factor
+    1.25 absorbs the change of ``a`` over one row; 5 pulses per row covers the
+    rounding of the velocities compared).  A seam error (a missing or duplicated
+    closing row, a table closing on the wrong phase) steps by about ``|v|``,
+    ``T/dt`` times more.  A fixed ``max_accel·dt`` tolerance would only repeat the
+    ``accel`` check, and at the default limits accept seam glitches of 20000
+    pulses/s.  Measured on the replay between cycles, or on the table itself
+    when only one cycle is played.
+``foot_path``
+    The replayed motor positions at every tick of the table, mapped back through
+    ``pulses_to_angles`` → ``linkage_inverse`` → ``fk``, retrace the planned foot
+    path (the trajectory sampled at the same times, with the gait's offsets)
+    within a bound derived per leg: for each motor ``e = dt²/8·max|θ̈|`` (chord of the
+    linear interpolation between rows) ``+ 0.5 pulse / pulses_per_radian``
+    (quantisation of the row ends), propagated to the foot by the largest column
+    norm of the motor-to-foot Jacobian over the cycle, times 1.05 for second-order
+    terms, plus :attr:`Tolerances.foot_extra_mm`.
+``float_range`` -
+    No position in the table or the trace reaches 2**24 pulses (the TABLE's
+    32-bit floats hold integers exactly only below that).
+``completed`` -
+    The program ended before the time limit.  An endless program (``cycles=0``,
+    played until the stop input) or a resident one (the Modbus player, which
+    waits for its next job) is expected to run into the limit: it passes when at
+    least one full cycle (resident: every requested cycle) was replayed and the
+    axes stand still at the end.
+
+A check that cannot run (no table, no plan, one leg only) is listed in
+:attr:`Report.skipped` with the reason, never reported as passed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Iterable
+
+import numpy as np
+
+from codegen.errors import ParameterError, UnreachableError
+from codegen.gait import Gait, gait_track, leg_times
+from codegen.kinematics import motors_to_foot
+from codegen.pulses import FLOAT_EXACT_LIMIT, pulses_to_angles
+from codegen.robot import Leg, Motor, Robot
+from codegen.trajectory import Trajectory, TrajectoryParams, make
+
+if TYPE_CHECKING:  # pragma: no cover
+    from codegen.pulses import PulseTable
+    from hil.controller import Trace
+
+#: Check names in report order.
+CHECK_NAMES: tuple[str, ...] = (
+    "segment_ends", "closure", "pulse_rate", "accel", "soft_limits", "phase",
+    "loop_seam", "foot_path", "float_range", "completed",
+)
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Tolerances of the checks (see the module docstring for their justification)."""
+
+    position_pulses: float = 1e-6  #: exact-equality slack, pulses (float64 noise of DPOS·UNITS)
+    limit_rel: float = 1e-9  #: relative slack on rate/accel limits (float rounding of the measure)
+    approach_pulses: float = 1e-6  #: slack on the per-tick approach accel, pulses per tick² (float noise)
+    seam_factor: float = 1.25  #: seam step may be this times the largest step inside the cycle ...
+    seam_quant_pulses: float = 5.0  #: ... plus this many pulses per row (rounding of the compared velocities)
+    foot_safety: float = 1.05  #: factor on the first-order foot bound (second-order terms)
+    foot_extra_mm: float = 1e-3  #: added to the derived foot bound, mm (float noise of the decode)
+    foot_path_mm: float | None = None  #: fixed foot-path bound, mm, instead of the derived one
+    phase_mm: float | None = None  #: fixed phase bound, mm, instead of the derived one
+    run_velocity_pulses: float = 1e-6  #: per-tick velocities closer than this (pulses/tick) are one run
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the table was planned from: the foot trajectory and the phase offsets played.
+
+    ``gait.offsets`` are the offsets the table was built with (for the
+    single-leg template every leg is at phase 0); the duty is the trajectory's.
+    """
+
+    trajectory: Trajectory
+    gait: Gait
+
+    @property
+    def period(self) -> float:
+        """Gait cycle T, s."""
+        return self.trajectory.params.period
+
+
+def plan_from_manifest(manifest: dict[str, Any]) -> Plan:
+    """The :class:`Plan` recorded in a ``NAME.manifest.json`` (``inputs`` section).
+
+    Raises :class:`ParameterError` naming the missing or bad key.
+    """
+    try:
+        inputs = manifest["inputs"]
+        kind = inputs["trajectory"]
+        params = TrajectoryParams(**inputs["params"])
+        gait = inputs["gait"]
+        offsets = inputs.get("played_offsets", gait["offsets"])
+        played = Gait(str(gait["name"]), tuple(float(o) for o in offsets), float(gait["duty"]))
+    except (KeyError, TypeError) as exc:
+        raise ParameterError(f"manifest: missing or bad key {exc} in inputs (trajectory, params, gait)") from None
+    return Plan(make(kind, params), played)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check's result; a failure carries the worst or first offending sample."""
+
+    name: str
+    passed: bool
+    detail: str
+    axis: int | None = None
+    tick: int | None = None
+    expected: float | None = None
+    actual: float | None = None
+    motor: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (numbers as plain floats/ints, absent values as null)."""
+        return {
+            "name": self.name, "passed": bool(self.passed), "detail": self.detail,
+            "axis": self.axis, "motor": self.motor, "tick": self.tick,
+            "expected": _json_num(self.expected), "actual": _json_num(self.actual),
+        }
+
+
+@dataclass(frozen=True)
+class Report:
+    """The result of :func:`validate`: passed only when every check that ran passed."""
+
+    passed: bool
+    checks: list[Check]
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    t0: int | None = None  #: tick where the table starts in the trace (None: not found / no table)
+    cycles: int | None = None  #: cycles the checks covered
+
+    @property
+    def failures(self) -> list[Check]:
+        """The checks that failed."""
+        return [c for c in self.checks if not c.passed]
+
+    def check(self, name: str) -> Check:
+        """The check called ``name`` (KeyError if it did not run)."""
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def with_checks(self, extra: Iterable[Check]) -> "Report":
+        """A report with more checks appended (``passed`` recomputed)."""
+        checks = [*self.checks, *extra]
+        return Report(all(c.passed for c in checks), checks, list(self.skipped), self.t0, self.cycles)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: ``passed``, ``checks`` (name, passed, detail, ...), ``skipped``, ``t0``, ``cycles``."""
+        return {
+            "passed": bool(self.passed),
+            "checks": [c.to_dict() for c in self.checks],
+            "skipped": [{"name": n, "reason": r} for n, r in self.skipped],
+            "t0": self.t0,
+            "cycles": self.cycles,
+        }
+
+
+def _json_num(v: float | None) -> float | int | None:
+    if v is None:
+        return None
+    f = float(v)
+    if not math.isfinite(f):
+        return None
+    return int(f) if f.is_integer() and abs(f) < 2**53 else f
+
+
+def _g(v: float) -> str:
+    """Compact number for messages."""
+    f = float(v)
+    if f.is_integer() and abs(f) < 1e15:
+        return str(int(f))
+    return f"{f:.6g}"
+
+
+def _label(m: Motor | None, axis: int) -> str:
+    return f"{m.name} (axis {axis})" if m is not None else f"axis {axis}"
+
+
+# ----------------------------------------------------------------------------- locating the table
+
+
+@dataclass(frozen=True)
+class Location:
+    """Where the table starts in a trace: tick ``t0`` holds row 0; ``votes`` rows agree with it."""
+
+    t0: int | None
+    votes: int
+    how: str
+
+
+def locate_table(q: np.ndarray, table: "PulseTable", tol: float = 1e-6) -> Location:
+    """Find the tick ``t0`` at which the trace ``q`` (ticks × table columns, pulses) starts the table.
+
+    The program reaches row 0 with trapezoidal moves (rest, then the first row)
+    and may dwell there; the first ``MOVE_PTABS`` starts at ``t0``.  Every tick τ
+    whose positions equal row r exactly (all columns) votes for ``t0 = τ - r·dt_ticks``.
+    Among the candidates with at least half the top vote, one that holds row 0
+    itself wins, then one after which the trace moves (the last tick of the dwell,
+    not a tick inside it), then the most votes, then the earliest (the first
+    cycle, not a later one).
+    Voting over all rows makes the search robust to a tampered row, even row 0,
+    and to a changed tick count (then only row 0's dwell agrees, and its last tick wins).
+    """
+    rows, dt = table.rows, table.dt_ticks
+    n = q.shape[0]
+    if n == 0:
+        return Location(None, 0, "empty trace")
+    rq = np.rint(q)
+    integral = np.all(np.abs(q - rq) <= tol, axis=1)
+    idx = np.flatnonzero(integral)
+    lookup: dict[bytes, list[int]] = {}
+    pos = np.ascontiguousarray(table.positions.astype(np.int64))
+    for r in range(rows):
+        lookup.setdefault(pos[r].tobytes(), []).append(r)
+    keys = np.ascontiguousarray(rq[idx].astype(np.int64))
+    votes: Counter[int] = Counter()
+    at_row0: set[int] = set()
+    for tau, row in zip(idx.tolist(), keys):
+        for r in lookup.get(row.tobytes(), ()):
+            c = tau - r * dt
+            if c >= 0:
+                votes[c] += 1
+                if r == 0:
+                    at_row0.add(c)
+    if not votes:
+        return Location(None, 0, "no tick of the trace equals any row of the table")
+    moving = np.zeros(n, dtype=bool)
+    moving[:-1] = np.any(np.abs(np.diff(q, axis=0)) > tol, axis=1)
+    top = max(votes.values())
+    contenders = [(c, v) for c, v in votes.items() if 2 * v >= top]
+    best = max(contenders, key=lambda kv: (kv[0] in at_row0, bool(moving[kv[0]]), kv[1], -kv[0]))
+    return Location(best[0], best[1], f"{best[1]} of {rows} rows found at their ticks")
+
+
+# ----------------------------------------------------------------------------- the validator
+
+
+@dataclass
+class _Ctx:
+    robot: Robot
+    p: np.ndarray  # (n, trace axes) pulses
+    servo: float
+    tol: Tolerances
+    motors: dict[int, Motor]
+
+
+def _columns_for(table: "PulseTable", p: np.ndarray) -> list[int]:
+    for a in table.axes:
+        if not 0 <= a < p.shape[1]:
+            raise ParameterError(f"the table has axis {a}, the trace only axes 0..{p.shape[1] - 1}")
+    return list(table.axes)
+
+
+def crank_angles(robot: Robot, axes: Iterable[int], pulses: np.ndarray) -> np.ndarray:
+    """Pulses of some axes (columns in ``axes`` order) to crank angles, radians, via ``pulses_to_angles``."""
+    axes = list(axes)
+    motors = robot.motors
+    col_of = {m.axis: i for i, m in enumerate(motors)}
+    pulses = np.asarray(pulses, dtype=float)
+    full = np.zeros((pulses.shape[0], len(motors)))
+    cols = []
+    for j, a in enumerate(axes):
+        if a not in col_of:
+            raise ParameterError(f"axis {a} is not a motor of robot {robot.name!r}")
+        full[:, col_of[a]] = pulses[:, j]
+        cols.append(col_of[a])
+    return pulses_to_angles(robot, full)[:, cols]
+
+
+def _table_legs(robot: Robot, axes: tuple[int, ...]) -> list[Leg]:
+    """Legs whose two motors are both columns of the table."""
+    return [leg for leg in robot.legs if leg.hip.axis in axes and leg.knee.axis in axes]
+
+
+def _decode_feet(robot: Robot, leg: Leg, axes: list[int], q: np.ndarray, t: np.ndarray | None = None):
+    """Foot (x, y) in the trajectory frame from table-column pulses ``q``."""
+    ang = crank_angles(robot, [leg.hip.axis, leg.knee.axis], q[:, [axes.index(leg.hip.axis), axes.index(leg.knee.axis)]])
+    return motors_to_foot(robot, leg, ang[:, 0], ang[:, 1], t)
+
+
+def _jacobian_columns(robot: Robot, leg: Leg, th: np.ndarray, tk: np.ndarray,
+                      eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Column norms (mm/rad) of d foot / d (θh, θk) at the given crank angles (central differences)."""
+    def col(dh: float, dk: float) -> np.ndarray:
+        xp, yp = motors_to_foot(robot, leg, th + dh, tk + dk)
+        xm, ym = motors_to_foot(robot, leg, th - dh, tk - dk)
+        return np.hypot(xp - xm, yp - ym) / (2 * eps)
+
+    return col(eps, 0.0), col(0.0, eps)
+
+
+def validate(
+    trace: "Trace",
+    table: "PulseTable | None",
+    robot: Robot,
+    *,
+    planned: Plan | None = None,
+    cycles: int | None = None,
+    resident: bool = False,
+    tolerances: Tolerances = Tolerances(),
+) -> Report:
+    """Check a replayed ``trace`` against ``table`` (or alone, when it is None) and the ``robot``.
+
+    ``planned``: the trajectory and gait the table was made from (enables
+    ``phase`` and ``foot_path``).  ``cycles``: cycles the program plays
+    (0 = endless, until the stop input; None = count them in the trace).
+    ``resident``: the program waits for more work after playing (the Modbus
+    player), so running into the time limit is expected.  Raises
+    :class:`ParameterError` when trace and table do not fit together (axes,
+    servo period).
+    """
+    p = np.asarray(trace.pulses(), dtype=float)
+    if p.ndim != 2:
+        raise ParameterError(f"trace positions must be ticks × axes, got shape {p.shape}")
+    servo = float(trace.servo_period)
+    ctx = _Ctx(robot, p, servo, tolerances, {m.axis: m for m in robot.motors})
+    checks: dict[str, Check] = {}
+    skipped: list[tuple[str, str]] = []
+    t0: int | None = None
+    n_cycles: int | None = None
+
+    checks["pulse_rate"] = _check_pulse_rate(ctx)
+    checks["soft_limits"] = _check_soft_limits(ctx)
+    checks["float_range"] = _check_float_range(ctx, table)
+
+    if table is None:
+        for name in ("segment_ends", "closure", "phase", "loop_seam", "foot_path"):
+            skipped.append((name, "no pulse table"))
+        checks["accel"] = _check_accel_runs(ctx)
+        checks["completed"] = _check_completed_plain(trace, cycles, resident)
+    else:
+        if abs(table.servo_period - servo) > 1e-12 * max(servo, 1e-12):
+            raise ParameterError(
+                f"the trace's servo period {servo!r} s differs from the table's {table.servo_period!r} s")
+        axes = _columns_for(table, p)
+        q = p[:, axes]
+        loc = locate_table(q, table, tolerances.position_pulses)
+        t0 = loc.t0
+        if t0 is None:
+            checks["segment_ends"] = Check(
+                "segment_ends", False,
+                f"the table is not in the trace: {loc.how} (row 0 = {_row_text(table, 0)})",
+                expected=None, actual=None)
+            for name in ("closure", "phase", "loop_seam", "foot_path"):
+                skipped.append((name, "the table was not found in the trace"))
+            checks["accel"] = _check_accel_runs(ctx)
+            checks["completed"] = _check_completed_plain(trace, cycles, resident)
+        else:
+            n_cycles = _count_cycles(q, table, t0, cycles, tolerances.position_pulses)
+            checks["segment_ends"] = _check_segment_ends(ctx, q, table, axes, t0, n_cycles, loc)
+            checks["closure"] = _check_closure(ctx, q, table, axes, t0, n_cycles)
+            checks["accel"] = _check_accel_table(ctx, q, table, axes, t0, n_cycles)
+            checks["loop_seam"] = _check_loop_seam(ctx, q, table, axes, t0, n_cycles)
+            legs = _table_legs(robot, table.axes)
+            if planned is None:
+                skipped.append(("phase", "no planned gait given"))
+                skipped.append(("foot_path", "no planned trajectory given"))
+            elif not legs:
+                skipped.append(("phase", "no leg has both motors in the table"))
+                skipped.append(("foot_path", "no leg has both motors in the table"))
+            else:
+                bounds = _leg_bounds(ctx, table, planned, legs)
+                if len(legs) < 2:
+                    skipped.append(("phase", f"one leg only ({legs[0].name}): no phase relation to check"))
+                else:
+                    checks["phase"] = _check_phase(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds)
+                checks["foot_path"] = _check_foot_path(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds)
+            checks["completed"] = _check_completed_table(trace, q, table, t0, cycles, n_cycles, resident,
+                                                         tolerances.position_pulses)
+    ordered = [checks[name] for name in CHECK_NAMES if name in checks]
+    return Report(all(c.passed for c in ordered), ordered, skipped, t0, n_cycles)
+
+
+def _row_text(table: "PulseTable", r: int) -> str:
+    return "(" + ", ".join(str(int(v)) for v in table.positions[r]) + ")"
+
+
+# ----------------------------------------------------------------------------- table checks
+
+
+def _count_cycles(q: np.ndarray, table: "PulseTable", t0: int, cycles: int | None, tol: float) -> int:
+    """Cycles to check: as given; for 0 (endless) the full cycles in the trace; for None the cycles the
+    trace follows (at least half of each cycle's segment ends match, consecutively), at least 1."""
+    n = q.shape[0]
+    cyc = table.cycle_ticks
+    full = max(0, (n - 1 - t0) // cyc)
+    if cycles is not None and cycles > 0:
+        return int(cycles)
+    if cycles == 0:
+        return int(full)
+    k = np.arange(1, table.rows)
+    c = 0
+    while c < full:
+        ticks = t0 + c * cyc + k * table.dt_ticks
+        ok = np.all(np.abs(q[ticks] - table.positions[k]) <= tol, axis=1)
+        if ok.mean() < 0.5:
+            break
+        c += 1
+    return max(c, 1)
+
+
+def _segment_end_ticks(table: "PulseTable", t0: int, n_cycles: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ticks, cycle index, row index) of every segment end, cycle-major."""
+    k = np.arange(1, table.rows)
+    c = np.arange(n_cycles)
+    cc, kk = np.meshgrid(c, k, indexing="ij")
+    ticks = t0 + cc * table.cycle_ticks + kk * table.dt_ticks
+    # the start of the first segment (row 0 at t0) first
+    return (np.concatenate([[t0], ticks.ravel()]), np.concatenate([[0], cc.ravel()]),
+            np.concatenate([[0], kk.ravel()]))
+
+
+def _check_segment_ends(ctx: _Ctx, q, table, axes, t0, n_cycles, loc: Location) -> Check:
+    n = q.shape[0]
+    ticks, cyc, rows = _segment_end_ticks(table, t0, n_cycles)
+    total = ticks.size
+    if total == 1:
+        return Check("segment_ends", False, f"table starts at tick {t0}, but no cycle is played (cycles=0 and "
+                     f"the trace ends at tick {n - 1}, before the first cycle ends)", tick=int(n - 1))
+    inside = ticks < n
+    first_missing = None if inside.all() else int(np.flatnonzero(~inside)[0])
+    tk = ticks[inside]
+    exp = table.positions[rows[inside]].astype(float)
+    act = q[tk]
+    diff = np.abs(act - exp)
+    bad = diff > ctx.tol.position_pulses
+    bad_rows = np.flatnonzero(bad.any(axis=1))
+    where = f"table starts at tick {t0} ({loc.how})"
+    if bad_rows.size:
+        i = int(bad_rows[0])
+        col = int(np.flatnonzero(bad[i])[0])
+        axis = axes[col]
+        m = ctx.motors.get(axis)
+        tick = int(tk[i])
+        r = int(rows[inside][i])
+        c = int(cyc[inside][i])
+        reached = _reached_at(q, table, r, tick, ctx.tol.position_pulses)
+        detail = (f"{_label(m, axis)} at tick {tick} (cycle {c + 1}, row {r}): expected {_g(exp[i, col])} pulses, "
+                  f"replayed {_g(act[i, col])}; {bad_rows.size} of {total} segment ends differ"
+                  f"{reached}; {where}")
+        return Check("segment_ends", False, detail, axis, tick, float(exp[i, col]), float(act[i, col]),
+                     m.name if m else None)
+    if first_missing is not None:
+        tick = int(ticks[first_missing])
+        r, c = int(rows[first_missing]), int(cyc[first_missing])
+        return Check("segment_ends", False,
+                     f"the trace ends at tick {n - 1} before cycle {c + 1}, row {r} (tick {tick}): "
+                     f"{total - first_missing} of {total} segment ends never replayed (program stopped early, "
+                     f"or --seconds too short); {where}", tick=tick)
+    return Check("segment_ends", True,
+                 f"row 0 and {n_cycles} cycle(s) x {table.rows - 1} segment ends equal the table exactly; {where}")
+
+
+def _reached_at(q: np.ndarray, table: "PulseTable", r: int, tick: int, tol: float) -> str:
+    """Where the trace actually reaches row ``r`` near ``tick`` (for the message)."""
+    lo = max(0, tick - table.cycle_ticks // 2)
+    hi = min(q.shape[0], tick + table.cycle_ticks // 2)
+    hit = np.flatnonzero(np.all(np.abs(q[lo:hi] - table.positions[r]) <= tol, axis=1))
+    if hit.size == 0:
+        return f"; row {r} is never reached within half a cycle of tick {tick}"
+    j = int(lo + hit[np.argmin(np.abs(lo + hit - tick))])
+    d = j - tick
+    return f"; row {r} is reached at tick {j} instead ({abs(d)} tick{'s' if abs(d) != 1 else ''} {'late' if d > 0 else 'early'}: " \
+           f"segments last {table.dt_ticks} ticks in the table)"
+
+
+def _check_closure(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
+    p0 = table.positions[0]
+    last = table.positions[-1]
+    if (last != p0).any():
+        col = int(np.flatnonzero(last != p0)[0])
+        axis = axes[col]
+        m = ctx.motors.get(axis)
+        return Check("closure", False,
+                     f"{_label(m, axis)}: the table's closing row (row {table.rows - 1}) holds {_g(last[col])} "
+                     f"pulses, not row 0's {_g(p0[col])}", axis, int(t0 + table.cycle_ticks),
+                     float(p0[col]), float(last[col]), m.name if m else None)
+    n = q.shape[0]
+    ticks = t0 + np.arange(1, n_cycles + 1) * table.cycle_ticks
+    ticks = ticks[ticks < n]
+    if ticks.size == 0:
+        return Check("closure", False, f"no cycle ends inside the trace (table starts at tick {t0}, "
+                     f"cycle {table.cycle_ticks} ticks, trace ends at tick {n - 1})", tick=int(n - 1))
+    diff = np.abs(q[ticks] - p0)
+    bad = diff > ctx.tol.position_pulses
+    if bad.any():
+        i = int(np.flatnonzero(bad.any(axis=1))[0])
+        col = int(np.flatnonzero(bad[i])[0])
+        axis = axes[col]
+        m = ctx.motors.get(axis)
+        return Check("closure", False,
+                     f"{_label(m, axis)}: cycle {i + 1} ends at tick {int(ticks[i])} on {_g(q[ticks[i], col])} "
+                     f"pulses, not on row 0's {_g(p0[col])}", axis, int(ticks[i]), float(p0[col]),
+                     float(q[ticks[i], col]), m.name if m else None)
+    return Check("closure", True, f"all {ticks.size} cycle end(s) land exactly on row 0")
+
+
+def _segment_velocities(q: np.ndarray, ends: np.ndarray, h: float) -> np.ndarray:
+    return np.diff(q[ends], axis=0) / h
+
+
+def _check_accel_table(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
+    n = q.shape[0]
+    h = table.dt_ticks * ctx.servo
+    ends = t0 + np.arange(n_cycles * (table.rows - 1) + 1) * table.dt_ticks
+    ends = ends[ends < n]
+    limits = np.array([ctx.motors[a].max_accel if a in ctx.motors else np.inf for a in axes])
+    worst: tuple[float, int, int, float, float] | None = None  # (ratio, col, tick, value, limit)
+    if ends.size >= 2:
+        v = _segment_velocities(q, ends, h)
+        before = (q[t0] - q[t0 - 1]) / ctx.servo if t0 >= 1 else np.zeros(q.shape[1])
+        e = int(ends[-1])
+        after = (q[e + 1] - q[e]) / ctx.servo if e + 1 < n else None
+        seq = [before[None, :], v] + ([after[None, :]] if after is not None else [])
+        vv = np.vstack(seq)
+        acc = np.diff(vv, axis=0) / h  # boundary i is at tick ends[i]
+        at = ends[: acc.shape[0]]
+        ratio = np.abs(acc) / limits
+        i, col = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        worst = (float(ratio[i, col]), int(col), int(at[i]), float(acc[i, col]), float(limits[col]))
+    # approach moves: per-tick second differences outside the table region
+    approach_lim = ctx.robot.controller.approach_accel
+    e_last = int(ends[-1]) if ends.size else t0
+    # after the table: from the first standstill at or after its last segment end (the program
+    # waits for idle before the move back to rest), so a mislocated end never counts as approach
+    still = np.flatnonzero(np.all(np.abs(np.diff(q[e_last:], axis=0)) <= ctx.tol.position_pulses, axis=1))
+    after_lo = e_last + int(still[0]) + 1 if still.size else n
+    regions = [(1, t0), (after_lo, n - 1)]  # centre ticks i with p[i-1], p[i], p[i+1] outside the table
+    app: tuple[float, int, int, float] | None = None  # (value, col, tick, ratio)
+    for lo, hi in regions:
+        if hi - lo < 1:
+            continue
+        seg = q[lo - 1: hi + 1]
+        a2 = np.abs(np.diff(seg, n=2, axis=0))  # pulses per tick², centred on ticks lo..hi-1
+        if a2.size == 0:
+            continue
+        i, col = np.unravel_index(int(np.argmax(a2)), a2.shape)
+        val = float(a2[i, col])
+        if app is None or val > app[0]:
+            app = (val, int(col), int(lo + i), val / ctx.servo**2)
+    tol = ctx.tol
+    parts = []
+    failed: Check | None = None
+    if worst is not None:
+        ratio, col, tick, value, limit = worst
+        axis = axes[col]
+        m = ctx.motors.get(axis)
+        if ratio > 1 + tol.limit_rel:
+            failed = Check("accel", False,
+                           f"{_label(m, axis)} at tick {tick}: segment-average acceleration {_g(value)} pulses/s^2 "
+                           f"> max_accel {_g(limit)} (row boundary of the table)", axis, tick, limit, value,
+                           m.name if m else None)
+        parts.append(f"table peak {_g(abs(value))} pulses/s^2 on {_label(m, axis)} at tick {tick} "
+                     f"({100 * ratio:.1f}% of max_accel)")
+    if app is not None:
+        val_tick, col, tick, value = app
+        axis = axes[col]
+        m = ctx.motors.get(axis)
+        lim = approach_lim * (1 + tol.limit_rel) + tol.approach_pulses / ctx.servo**2
+        if failed is None and value > lim:
+            failed = Check("accel", False,
+                           f"{_label(m, axis)} at tick {tick}: approach-move acceleration {_g(value)} pulses/s^2 "
+                           f"> controller.approach_accel {_g(approach_lim)}", axis, tick, approach_lim, value,
+                           m.name if m else None)
+        parts.append(f"approach peak {_g(value)} <= {_g(approach_lim)} pulses/s^2")
+    if failed is not None:
+        return failed
+    return Check("accel", True, "; ".join(parts) if parts else "no motion to measure")
+
+
+def _check_loop_seam(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
+    h = table.dt_ticks * ctx.servo
+    R = table.rows
+    n = q.shape[0]
+    seg = R - 1
+    if seg < 3:
+        return Check("loop_seam", True, f"only {seg} segments per cycle: every boundary is a seam")
+    tol = ctx.tol
+    cycle_ends = t0 + np.arange(n_cycles * seg + 1) * table.dt_ticks
+    replay = n_cycles >= 2 and cycle_ends[-1] < n
+    if replay:
+        v = _segment_velocities(q, cycle_ends, h).reshape(n_cycles, seg, -1)
+        inside = np.abs(np.diff(v[0], axis=0)).max(axis=0)
+        seams = np.abs(v[1:, 0, :] - v[:-1, -1, :])  # (n_cycles-1, axes)
+        c_idx = np.argmax(seams, axis=0)
+        seam = seams.max(axis=0)
+        seam_ticks = t0 + (c_idx + 1) * table.cycle_ticks
+        src = f"replayed seams of {n_cycles - 1} cycle boundaries"
+    else:
+        v = np.diff(table.positions.astype(float), axis=0) / h
+        inside = np.abs(np.diff(v, axis=0)).max(axis=0)
+        seam = np.abs(v[0] - v[-1])
+        seam_ticks = np.full(q.shape[1], t0 + table.cycle_ticks)
+        src = "the table's own seam (one cycle played)"
+    allowed = tol.seam_factor * inside + tol.seam_quant_pulses / h
+    ratio = seam / allowed
+    col = int(np.argmax(ratio))
+    axis = axes[col]
+    m = ctx.motors.get(axis)
+    if ratio[col] > 1:
+        return Check("loop_seam", False,
+                     f"{_label(m, axis)} at tick {int(seam_ticks[col])}: velocity step {_g(seam[col])} pulses/s at "
+                     f"the loop seam > allowed {_g(allowed[col])} ({tol.seam_factor:g} x largest step inside the "
+                     f"cycle {_g(inside[col])} + {tol.seam_quant_pulses:g} pulses/row); {src}",
+                     axis, int(seam_ticks[col]), float(allowed[col]), float(seam[col]), m.name if m else None)
+    return Check("loop_seam", True,
+                 f"largest seam step {_g(seam[col])} pulses/s on {_label(m, axis)} is {100 * ratio[col]:.0f}% of "
+                 f"allowed {_g(allowed[col])}; {src}")
+
+
+@dataclass(frozen=True)
+class _Bound:
+    quant_mm: float  # foot error bound from rounding alone (segment ends), max over the cycle
+    path_mm: np.ndarray  # (cycle_ticks,) foot error bound at each tick of the cycle (chord + rounding)
+    chord_mm: np.ndarray  # (cycle_ticks,) the chord part of path_mm (before the safety factor)
+
+
+def _leg_bounds(ctx: _Ctx, table: "PulseTable", plan: Plan, legs: list[Leg]) -> dict[str, _Bound]:
+    """Per leg: quantisation and per-tick foot-path bounds (mm) from the planned motor curves.
+
+    Per motor and segment ``e = dt²/8 · max|θ̈| over the segment + 0.5 / pulses_per_radian``
+    (chord of the linear interpolation between rows, plus the rounding of its ends);
+    at each tick ``bound = 1.05 · (|J_h| e_h + |J_k| e_k) + foot_extra_mm`` with the
+    column norms of the motor-to-foot Jacobian at the planned point.
+    """
+    robot = ctx.robot
+    h = table.dt_ticks * ctx.servo
+    cyc = table.cycle_ticks
+    seg = table.rows - 1
+    t = np.arange(cyc) * ctx.servo
+    track = gait_track(robot, plan.trajectory, plan.gait, t)
+    tol = ctx.tol
+    seg_of_tick = np.minimum(np.arange(cyc) // table.dt_ticks, seg - 1)
+    out: dict[str, _Bound] = {}
+    for leg in legs:
+        sol = track.legs[leg.name]
+        jh, jk = _jacobian_columns(robot, leg, sol.motor_hip, sol.motor_knee)
+        chord = []
+        quant = []
+        for motor, th in ((leg.hip, sol.motor_hip), (leg.knee, sol.motor_knee)):
+            dd = np.abs((np.roll(th, -1) - 2 * th + np.roll(th, 1)) / ctx.servo**2)
+            # max over each segment, its two end ticks included
+            ends = np.append(dd, dd[:1])
+            per_seg = np.array([ends[k * table.dt_ticks: (k + 1) * table.dt_ticks + 1].max() for k in range(seg)])
+            chord.append(h * h / 8.0 * per_seg[seg_of_tick])
+            quant.append(0.5 / motor.pulses_per_radian)
+        q_mm = jh * quant[0] + jk * quant[1]
+        c_mm = jh * chord[0] + jk * chord[1]
+        out[leg.name] = _Bound(
+            float(tol.foot_safety * q_mm.max() + tol.foot_extra_mm / 2),
+            tol.foot_safety * (q_mm + c_mm) + tol.foot_extra_mm,
+            c_mm,
+        )
+    return out
+
+
+def _check_phase(ctx: _Ctx, q, table, axes, t0, n_cycles, plan: Plan, legs, bounds) -> Check:
+    n = q.shape[0]
+    seg = table.rows - 1
+    ticks = (t0 + np.arange(n_cycles)[:, None] * table.cycle_ticks + np.arange(seg)[None, :] * table.dt_ticks)
+    full = ticks[(ticks < n).all(axis=1)]
+    if full.size == 0:
+        return Check("phase", False, "no full cycle in the trace to compare legs on", tick=int(n - 1))
+    feet: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    try:
+        for leg in legs:
+            x, y = _decode_feet(ctx.robot, leg, axes, q[full.ravel()], full.ravel() * ctx.servo)
+            feet[leg.name] = (x.reshape(full.shape), y.reshape(full.shape))
+    except UnreachableError as exc:
+        return Check("phase", False, f"a replayed position cannot be decoded to a foot: {exc}")
+    worst = None
+    pairs = []
+    skipped_pairs = []
+    for i, a in enumerate(legs):
+        for b in legs[i + 1:]:
+            d = (plan.gait.offset(b.name) - plan.gait.offset(a.name)) * seg
+            shift = round(d)
+            if abs(d - shift) > 1e-6:
+                skipped_pairs.append(f"{a.name}~{b.name}")
+                continue
+            xa, ya = feet[a.name]
+            xb, yb = np.roll(feet[b.name][0], -shift, axis=1), np.roll(feet[b.name][1], -shift, axis=1)
+            err = np.hypot(xa - xb, ya - yb)
+            bound = ctx.tol.phase_mm if ctx.tol.phase_mm is not None else bounds[a.name].quant_mm + bounds[b.name].quant_mm
+            c, r = np.unravel_index(int(np.argmax(err)), err.shape)
+            e = float(err[c, r])
+            pairs.append(f"{a.name}~{b.name} {shift % seg} rows")
+            if worst is None or e / bound > worst[0]:
+                worst = (e / bound, a, b, int(full[c, r]), e, bound, shift % seg, int(r),
+                         (float(xa[c, r]), float(ya[c, r])), (float(xb[c, r]), float(yb[c, r])))
+    if worst is None:
+        return Check("phase", True, f"no leg pair is a whole number of rows apart ({', '.join(skipped_pairs)})")
+    ratio, a, b, tick, e, bound, shift, r, fa, fb = worst
+    note = f"; not whole rows apart: {', '.join(skipped_pairs)}" if skipped_pairs else ""
+    if ratio > 1:
+        return Check("phase", False,
+                     f"legs {a.name} and {b.name} ({shift} rows apart) at tick {tick} (row {r}): foot "
+                     f"({fa[0]:.4f}, {fa[1]:.4f}) vs ({fb[0]:.4f}, {fb[1]:.4f}) mm, {e:.4g} mm apart > "
+                     f"quantisation bound {bound:.4g} mm{note}", tick=tick, expected=bound, actual=e)
+    return Check("phase", True,
+                 f"{len(pairs)} leg pairs keep their phase at every segment end: worst {a.name}~{b.name} "
+                 f"{e:.3g} mm <= {bound:.3g} mm (quantisation){note}")
+
+
+def _check_foot_path(ctx: _Ctx, q, table, axes, t0, n_cycles, plan: Plan, legs, bounds) -> Check:
+    n = q.shape[0]
+    end = min(n - 1, t0 + n_cycles * table.cycle_ticks)
+    ticks = np.arange(t0, end + 1)
+    if ticks.size < 2:
+        return Check("foot_path", False, f"no replayed tick of the table (t0={t0}, trace ends at {n - 1})")
+    t_rel = (ticks - t0) * ctx.servo
+    in_cycle = (ticks - t0) % table.cycle_ticks
+    worst = None
+    for leg in legs:
+        try:
+            x, y = _decode_feet(ctx.robot, leg, axes, q[ticks], ticks * ctx.servo)
+        except UnreachableError as exc:
+            return Check("foot_path", False, f"leg {leg.name}: a replayed position cannot be decoded to a foot: {exc}")
+        local = leg_times(t_rel, plan.gait.offset(leg.name), plan.period)
+        px, py = plan.trajectory.position(local)
+        err = np.hypot(x - px, y - py)
+        if ctx.tol.foot_path_mm is not None:
+            bound = np.full(err.shape, ctx.tol.foot_path_mm)
+        else:
+            bound = bounds[leg.name].path_mm[in_cycle]
+        ratio = err / bound
+        i = int(np.argmax(ratio))
+        if worst is None or ratio[i] > worst[0]:
+            worst = (float(ratio[i]), leg, int(ticks[i]), float(err[i]), float(bound[i]), int(in_cycle[i]),
+                     (float(px[i]), float(py[i])), (float(x[i]), float(y[i])))
+    ratio, leg, tick, e, bound, k, pl, rp = worst
+    if ctx.tol.foot_path_mm is None:
+        b = bounds[leg.name]
+        how = (f"bound there {bound:.4g} mm (1.05 x (chord {b.chord_mm[k]:.3g} mm + quantisation) + "
+               f"{ctx.tol.foot_extra_mm:g} mm)")
+    else:
+        how = f"fixed bound {bound:.4g} mm"
+    if ratio > 1:
+        return Check("foot_path", False,
+                     f"leg {leg.name} at tick {tick} (t={(tick - t0) * ctx.servo:.4f} s into the table): replayed foot "
+                     f"({rp[0]:.4f}, {rp[1]:.4f}) mm, planned ({pl[0]:.4f}, {pl[1]:.4f}) mm, error {e:.4g} mm > {how}",
+                     tick=tick, expected=bound, actual=e)
+    return Check("foot_path", True,
+                 f"{len(legs)} leg(s) x {ticks.size} ticks within the derived bound: closest {leg.name} at tick {tick}, "
+                 f"error {e:.3g} mm <= {how}")
+
+
+def _check_completed_table(trace, q, table, t0, cycles, n_cycles, resident, tol) -> Check:
+    n = q.shape[0]
+    endless = cycles == 0
+    if not trace.timed_out:
+        return Check("completed", True, f"the program ended at tick {n - 1} ({(n - 1) * trace.servo_period:.3f} s)")
+    played = max(0, (n - 1 - t0) // table.cycle_ticks)
+    still = n >= 2 and bool(np.all(np.abs(q[-1] - q[-2]) <= tol))
+    limit = f"{(n - 1) * trace.servo_period:.3f} s"
+    if resident:
+        need = n_cycles if cycles else 1
+        if played >= need and still:
+            return Check("completed", True, f"resident program: played {need} cycle(s), then waited for its next "
+                         f"job until the time limit ({limit}), axes at rest")
+        return Check("completed", False, f"resident program stopped by the time limit ({limit}) "
+                     f"{'while moving' if not still else f'after {played} of {need} cycle(s)'}: raise --seconds",
+                     tick=int(n - 1))
+    if endless:
+        if played >= 1:
+            return Check("completed", True, f"endless program (cycles=0): {played} full cycle(s) replayed before "
+                         f"the time limit ({limit})")
+        return Check("completed", False, f"endless program (cycles=0) stopped by the time limit ({limit}) before "
+                     f"one full cycle", tick=int(n - 1))
+    return Check("completed", False, f"the program did not end: stopped by the time limit ({limit}) after "
+                 f"{played} of {n_cycles} cycle(s); raise --seconds or check for an endless loop", tick=int(n - 1))
+
+
+def _check_completed_plain(trace, cycles, resident) -> Check:
+    n = len(trace.ticks)
+    limit = f"{(n - 1) * trace.servo_period:.3f} s"
+    if not trace.timed_out:
+        return Check("completed", True, f"the program ended at tick {n - 1} ({limit})")
+    if resident or cycles == 0:
+        return Check("completed", True, f"{'resident' if resident else 'endless'} program ran until the time "
+                     f"limit ({limit}), as expected")
+    return Check("completed", False, f"the program did not end: stopped by the time limit ({limit}); raise "
+                 f"--seconds or check for an endless loop", tick=n - 1)
+
+
+# ----------------------------------------------------------------------------- checks without a table
+
+
+def _motor_axes(ctx: _Ctx) -> list[int]:
+    return [a for a in sorted(ctx.motors) if a < ctx.p.shape[1]]
+
+
+def _check_pulse_rate(ctx: _Ctx) -> Check:
+    axes = _motor_axes(ctx)
+    if ctx.p.shape[0] < 2 or not axes:
+        return Check("pulse_rate", True, "fewer than two ticks: no rate to measure")
+    rate = np.abs(np.diff(ctx.p[:, axes], axis=0)) / ctx.servo
+    peak_i = np.argmax(rate, axis=0)
+    peaks = rate[peak_i, np.arange(len(axes))]
+    limits = np.array([ctx.motors[a].max_pulse_hz for a in axes])
+    ratio = peaks / limits
+    over = np.flatnonzero(ratio > 1 + ctx.tol.limit_rel)
+    if over.size:
+        col = int(over[np.argmax(ratio[over])])
+        a = axes[col]
+        m = ctx.motors[a]
+        tick = int(peak_i[col]) + 1
+        return Check("pulse_rate", False,
+                     f"{_label(m, a)} at tick {tick}: {_g(peaks[col])} pulses/s > max_pulse_hz {_g(limits[col])} "
+                     f"({over.size} of {len(axes)} axes over the limit)", a, tick, float(limits[col]),
+                     float(peaks[col]), m.name)
+    col = int(np.argmax(ratio))
+    a = axes[col]
+    return Check("pulse_rate", True,
+                 f"peak {_g(peaks[col])} pulses/s on {_label(ctx.motors[a], a)} at tick {int(peak_i[col]) + 1} "
+                 f"({100 * ratio[col]:.1f}% of max_pulse_hz {_g(limits[col])})")
+
+
+def _check_soft_limits(ctx: _Ctx) -> Check:
+    axes = _motor_axes(ctx)
+    if not axes:
+        return Check("soft_limits", True, "no motor axis in the trace")
+    deg = np.degrees(crank_angles(ctx.robot, axes, ctx.p[:, axes]))
+    lo = np.array([ctx.motors[a].soft_min_deg for a in axes])
+    hi = np.array([ctx.motors[a].soft_max_deg for a in axes])
+    excess = np.maximum(lo - deg, deg - hi)
+    if (excess > 0).any():
+        i, col = np.unravel_index(int(np.argmax(excess)), excess.shape)
+        a = axes[col]
+        m = ctx.motors[a]
+        limit = lo[col] if deg[i, col] < lo[col] else hi[col]
+        return Check("soft_limits", False,
+                     f"{_label(m, a)} at tick {int(i)}: crank {deg[i, col]:.4f} deg ({_g(ctx.p[i, a])} pulses) beyond "
+                     f"the soft limit {_g(limit)} deg (range {_g(lo[col])}..{_g(hi[col])})", a, int(i), float(limit),
+                     float(deg[i, col]), m.name)
+    margin = np.minimum(deg - lo, hi - deg)
+    i, col = np.unravel_index(int(np.argmin(margin)), margin.shape)
+    a = axes[col]
+    return Check("soft_limits", True,
+                 f"closest {margin[i, col]:.2f} deg to a soft limit: {_label(ctx.motors[a], a)} at tick {int(i)} "
+                 f"(crank {deg[i, col]:.3f} deg, range {_g(lo[col])}..{_g(hi[col])})")
+
+
+def _check_float_range(ctx: _Ctx, table) -> Check:
+    lim = FLOAT_EXACT_LIMIT
+    if table is not None:
+        mag = np.abs(table.positions)
+        if (mag >= lim).any():
+            r, col = np.unravel_index(int(np.argmax(mag)), mag.shape)
+            a = table.axes[col]
+            m = ctx.motors.get(a)
+            return Check("float_range", False,
+                         f"{_label(m, a)}: table row {int(r)} holds {_g(table.positions[r, col])} pulses, not exact "
+                         f"in a 32-bit float TABLE (|p| must be < 2**24 = {lim})", a, int(table.ticks[r]),
+                         float(lim), float(table.positions[r, col]), m.name if m else None)
+    mag = np.abs(ctx.p)
+    if mag.size and (mag >= lim).any():
+        i, a = np.unravel_index(int(np.argmax(mag)), mag.shape)
+        m = ctx.motors.get(int(a))
+        return Check("float_range", False,
+                     f"{_label(m, int(a))} at tick {int(i)}: position {_g(ctx.p[i, a])} pulses is beyond the exact "
+                     f"float range (|p| must be < 2**24 = {lim})", int(a), int(i), float(lim), float(ctx.p[i, a]),
+                     m.name if m else None)
+    peak = float(mag.max()) if mag.size else 0.0
+    tpeak = float(np.abs(table.positions).max()) if table is not None else None
+    return Check("float_range", True,
+                 f"largest |position| {_g(peak)} pulses in the trace"
+                 + (f", {_g(tpeak)} in the table" if tpeak is not None else "") + f" < 2**24")
+
+
+def _check_accel_runs(ctx: _Ctx) -> Check:
+    """Acceleration without a table: between runs of constant per-tick velocity (see module doc)."""
+    axes = _motor_axes(ctx)
+    if ctx.p.shape[0] < 3 or not axes:
+        return Check("accel", True, "fewer than three ticks: no acceleration to measure")
+    worst = None
+    eps = ctx.tol.run_velocity_pulses
+    for a in axes:
+        v = np.diff(ctx.p[:, a])  # pulses per tick, v[i] = tick i -> i+1
+        change = np.flatnonzero(np.abs(np.diff(v)) > eps) + 1  # run starts
+        starts = np.concatenate([[0], change])
+        lengths = np.diff(np.concatenate([starts, [v.size]]))
+        rv = v[starts]
+        if rv.size < 2:
+            continue
+        acc = np.diff(rv) / ctx.servo / (0.5 * (lengths[:-1] + lengths[1:]) * ctx.servo)
+        j = int(np.argmax(np.abs(acc)))
+        m = ctx.motors[a]
+        ratio = abs(acc[j]) / m.max_accel
+        if worst is None or ratio > worst[0]:
+            worst = (ratio, a, int(starts[j + 1]), float(acc[j]))
+    if worst is None:
+        return Check("accel", True, "no velocity change in the trace")
+    ratio, a, tick, value = worst
+    m = ctx.motors[a]
+    if ratio > 1 + ctx.tol.limit_rel:
+        return Check("accel", False,
+                     f"{_label(m, a)} at tick {tick}: acceleration {_g(value)} pulses/s^2 > max_accel {_g(m.max_accel)} "
+                     f"(between runs of constant velocity; no table)", a, tick, m.max_accel, value, m.name)
+    return Check("accel", True, f"peak {_g(abs(value))} pulses/s^2 on {_label(m, a)} at tick {tick} "
+                 f"({100 * ratio:.1f}% of max_accel; between runs of constant velocity, no table)")

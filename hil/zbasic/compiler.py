@@ -1,0 +1,853 @@
+"""Semantic analysis of a parsed ZBasic program and translation to a flat IR.
+
+The IR is a list of :class:`Instr` per code unit (the main program and each
+``SUB``); control flow is lowered to jumps.  Expressions become Python source
+text (:class:`Expr`) over a small run-time environment that the simulated
+controller supplies (``G`` globals list, ``L`` frame locals, ``t`` task, and
+helpers such as ``_tab``); the controller turns them into Python functions
+once, at load time, so that running a program never walks a syntax tree.
+
+Run-time environment names used in expression source:
+
+``G``        list of global scalars and arrays (arrays are Python lists)
+``L``        list of the current frame's locals (params, LOCALs, FOR hidden slots)
+``t``        the running task (``t.base`` is the base axis of its group)
+``_ag(a,i)`` bounds-checked array read
+``_par(pid, ax)`` / ``_dpos(ax)`` / ``_idle(ax)``  axis parameter reads
+``_tab(i) _in(n) _op(n) _mreg(i) _mlong(i)``  controller state reads
+math helpers named in :data:`hil.zbasic.names.FUNCTIONS`, ``_mod``, ``_pow``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from lark import Token, Tree
+
+from . import names as N
+from .errors import BasicError
+from .parser import normalize_source, parse_tree
+
+MAX_ARRAY = 1_000_000
+
+
+@dataclass
+class Expr:
+    """A compiled expression: Python source, dependency level and constant value if any."""
+
+    src: str
+    dep: int = 0  # 0 static, 1 changes at motion events, 2 changes every tick
+    const: float | None = None
+
+
+@dataclass
+class Instr:
+    """One IR instruction: ``op`` name, source location and operands."""
+
+    op: str
+    line: int
+    col: int
+    args: tuple = ()
+
+
+@dataclass
+class Unit:
+    """A code unit: the main program (name ``""``) or a SUB."""
+
+    name: str
+    params: list[str]
+    line: int = 1
+    col: int = 1
+    is_global: bool = False
+    locals: dict[str, int] = field(default_factory=dict)
+    local_arrays: dict[str, tuple[int, int]] = field(default_factory=dict)  # name -> (slot, size)
+    n_slots: int = 0
+    code: list[Instr] = field(default_factory=list)
+    labels: dict[str, int] = field(default_factory=dict)
+
+    def new_slot(self) -> int:
+        self.n_slots += 1
+        return self.n_slots - 1
+
+
+@dataclass
+class Program:
+    """A compiled program."""
+
+    filename: str
+    main: Unit
+    subs: dict[str, Unit]
+    globals: dict[str, int]  # scalar name -> slot in G
+    global_arrays: dict[str, tuple[int, int]]  # name -> (slot, size)
+    consts: dict[str, float]
+    n_globals: int
+    source: str = ""
+
+
+# ---------------------------------------------------------------------------------------------
+def fmt_const(v: float) -> str:
+    """Python source for a float constant (also inf and nan)."""
+    if math.isnan(v):
+        return "_NAN"
+    if math.isinf(v):
+        return "_INF" if v > 0 else "(-_INF)"
+    return repr(float(v))
+
+
+class _Compiler:
+    def __init__(self, filename: str, base: Program | None = None, online: bool = False) -> None:
+        self.filename = filename
+        self.online = online
+        self.base = base
+        if base is not None:
+            self.globals = dict(base.globals)
+            self.global_arrays = dict(base.global_arrays)
+            self.consts = dict(base.consts)
+            self.subs_decl: dict[str, Unit] = dict(base.subs)
+            self.n_globals = base.n_globals
+        else:
+            self.globals = {}
+            self.global_arrays = {}
+            self.consts = {}
+            self.subs_decl = {}
+            self.n_globals = 0
+        self.main = Unit("", [])
+        self.unit = self.main
+
+    # -- errors --------------------------------------------------------------------------------
+    def err(self, node: Any, msg: str) -> BasicError:
+        line, col = self.pos(node)
+        return BasicError(self.filename, line, col, msg)
+
+    @staticmethod
+    def pos(node: Any) -> tuple[int, int]:
+        if isinstance(node, Token):
+            return (node.line or 1, node.column or 1)
+        if isinstance(node, Tree):
+            meta = node.meta
+            if not getattr(meta, "empty", True):
+                return (meta.line, meta.column)
+            for ch in node.children:
+                if ch is not None:
+                    p = _Compiler.pos(ch)
+                    if p != (1, 1) or isinstance(ch, Token):
+                        return p
+        if isinstance(node, tuple) and len(node) == 2:
+            return node
+        return (1, 1)
+
+    # -- pass 1: declarations ------------------------------------------------------------------
+    def check_user_name(self, tok: Token, what: str) -> str:
+        name = str(tok).upper()
+        if name in N.BUILTIN_NAMES:
+            raise self.err(tok, f"{name} is a built-in name and cannot be used as a {what}")
+        return name
+
+    def declare_global(self, tok: Token, size: int | None) -> None:
+        name = self.check_user_name(tok, "variable")
+        if name in self.subs_decl:
+            raise self.err(tok, f"{name} is already a SUB")
+        if size is None:
+            if name in self.global_arrays:
+                raise self.err(tok, f"{name} is already declared as an array")
+            if name not in self.globals:
+                self.globals[name] = self.n_globals
+                self.n_globals += 1
+        else:
+            if name in self.globals:
+                raise self.err(tok, f"{name} is already declared as a variable")
+            if name in self.global_arrays:
+                if self.global_arrays[name][1] != size:
+                    raise self.err(tok, f"array {name} redeclared with a different size")
+                return
+            self.global_arrays[name] = (self.n_globals, size)
+            self.n_globals += 1
+
+    def declare_local(self, unit: Unit, tok: Token, size: int | None) -> None:
+        name = self.check_user_name(tok, "variable")
+        if name in unit.locals or name in unit.local_arrays:
+            raise self.err(tok, f"{name} is already declared in this SUB")
+        if size is None:
+            unit.locals[name] = unit.new_slot()
+        else:
+            unit.local_arrays[name] = (unit.new_slot(), size)
+
+    def const_size(self, node: Any) -> int:
+        e = self.expr(node)
+        if e.const is None:
+            raise self.err(node, "array size must be a constant")
+        v = e.const
+        if not (1 <= v <= MAX_ARRAY) or v != int(v):
+            raise self.err(node, f"array size must be an integer from 1 to {MAX_ARRAY}")
+        return int(v)
+
+    def pass1(self, lines: list[Tree]) -> None:
+        unit: Unit | None = None  # current SUB
+        for line in lines:
+            for st in self.statements(line):
+                kind = st.data
+                if kind == "sub_start":
+                    if unit is not None:
+                        raise self.err(st, "SUB inside a SUB (missing END SUB?)")
+                    if self.online:
+                        raise self.err(st, "SUB is not allowed online")
+                    glob, _sub, name_tok, *params = st.children
+                    name = self.check_user_name(name_tok, "SUB name")
+                    if name in self.subs_decl:
+                        raise self.err(name_tok, f"SUB {name} is defined twice")
+                    if name in self.globals or name in self.global_arrays:
+                        raise self.err(name_tok, f"{name} is already a variable")
+                    pnames = [p for p in params if p is not None and isinstance(p, Token) and p.type == "NAME"]
+                    unit = Unit(name, [], line=self.pos(st)[0], col=self.pos(st)[1], is_global=glob is not None)
+                    for p in pnames:
+                        self.declare_local(unit, p, None)
+                        unit.params.append(str(p).upper())
+                    self.subs_decl[name] = unit
+                elif kind == "end_sub":
+                    unit = None
+                elif kind == "decl":
+                    kw = st.children[0]
+                    if self.online:
+                        raise self.err(st, f"{str(kw).upper()} is not allowed online")
+                    for item in st.children[1:]:
+                        name_tok, size_node, _eq, _init = item.children
+                        size = self.const_size(size_node) if size_node is not None else None
+                        if kw.type == "LOCAL" and unit is not None:
+                            self.declare_local(unit, name_tok, size)
+                        else:
+                            self.declare_global(name_tok, size)
+                elif kind == "const_decl":
+                    _g, _c, name_tok, _eq, value = st.children
+                    name = self.check_user_name(name_tok, "constant")
+                    e = self.expr(value)
+                    if e.const is None:
+                        raise self.err(value, "CONST value must be a constant expression")
+                    if name in self.consts and self.consts[name] != e.const:
+                        raise self.err(name_tok, f"CONST {name} redefined with a different value")
+                    if name in self.globals or name in self.global_arrays:
+                        raise self.err(name_tok, f"{name} is already a variable")
+                    self.consts[name] = e.const
+                for tgt in self.assigned_names(st):
+                    name = str(tgt).upper()
+                    if name in N.BUILTIN_NAMES or name in self.consts:
+                        continue
+                    if unit is not None and (name in unit.locals or name in unit.local_arrays):
+                        continue
+                    if name in self.globals or name in self.global_arrays or name in self.subs_decl:
+                        continue
+                    if self.online:
+                        continue  # reported as unknown name in pass 2
+                    self.declare_global(tgt, None)
+
+    def assigned_names(self, st: Tree) -> list[Token]:
+        """NAME tokens that statement ``st`` (or a one-line IF body) assigns as plain scalars."""
+        out: list[Token] = []
+        if st.data == "assign":
+            ref = st.children[0]
+            name_tok, lpar = ref.children[0], ref.children[1]
+            if lpar is None and ref.children[-2] is None:
+                out.append(name_tok)
+        elif st.data == "for_":
+            out.append(st.children[1])
+        elif st.data == "if_line":
+            for body in st.children[3:]:
+                if isinstance(body, Tree):
+                    for s in body.children:
+                        if isinstance(s, Tree):
+                            out.extend(self.assigned_names(s))
+        elif st.data == "decl":
+            pass
+        return out
+
+    @staticmethod
+    def statements(line: Tree) -> list[Tree]:
+        return [c for c in line.children if isinstance(c, Tree)]
+
+    # -- expressions -----------------------------------------------------------------------------
+    def expr(self, node: Any) -> Expr:
+        try:
+            return self._expr(node)
+        except RecursionError:
+            raise self.err(node, "expression nested too deeply") from None
+
+    def _num(self, tok: Token) -> Expr:
+        text = str(tok)
+        try:
+            if tok.type == "HEX":
+                v = float(int(text[1:], 16))
+            else:
+                v = float(text)
+        except (ValueError, OverflowError):
+            raise self.err(tok, f"number {text[:20]} is out of range") from None
+        if math.isinf(v):
+            raise self.err(tok, f"number {text[:20]} is out of range")
+        return Expr(fmt_const(v), 0, v)
+
+    def _expr(self, node: Any) -> Expr:
+        if isinstance(node, Token):
+            raise self.err(node, f"unexpected {node!s}")  # pragma: no cover
+        kind = node.data
+        if kind == "num" or kind == "hexnum":
+            return self._num(node.children[0])
+        if kind == "ref":
+            return self.ref_expr(node)
+        if kind == "unop":
+            op, x = node.children
+            e = self._expr(x)
+            if op == "+":
+                return e
+            if e.const is not None:
+                return Expr(fmt_const(-e.const), 0, -e.const)
+            return Expr(f"(-{e.src})", e.dep)
+        if kind == "pow_":
+            a, b = (self._expr(c) for c in node.children)
+            return self.fold(f"_pow({a.src}, {b.src})", a, b, node)
+        if kind == "not_":
+            a = self._expr(node.children[1])
+            return self.fold(f"(0.0 if {a.src} else -1.0)", a, a, node)
+        if kind == "logic":
+            a, op, b = node.children
+            ea, eb = self._expr(a), self._expr(b)
+            o = op.type
+            if o == "AND":
+                src = f"(-1.0 if ({ea.src} and {eb.src}) else 0.0)"
+            elif o == "OR":
+                src = f"(-1.0 if ({ea.src} or {eb.src}) else 0.0)"
+            else:
+                src = f"(-1.0 if (not {ea.src}) != (not {eb.src}) else 0.0)"
+            return self.fold(src, ea, eb, node)
+        if kind == "binop":
+            a, op, b = node.children
+            ea, eb = self._expr(a), self._expr(b)
+            o = str(op).upper()
+            if o in ("+", "-", "*", "/"):
+                src = f"({ea.src} {o} {eb.src})"
+            elif o == "MOD":
+                src = f"_mod({ea.src}, {eb.src})"
+            else:
+                pyop = {"=": "==", "<>": "!=", "<": "<", ">": ">", "<=": "<=", ">=": ">="}[o]
+                src = f"(-1.0 if {ea.src} {pyop} {eb.src} else 0.0)"
+            return self.fold(src, ea, eb, node)
+        raise self.err(node, "unsupported expression")  # pragma: no cover
+
+    def fold(self, src: str, a: Expr, b: Expr, node: Any) -> Expr:
+        dep = max(a.dep, b.dep)
+        if a.const is not None and b.const is not None:
+            from . import runtime_math as RM
+
+            try:
+                v = float(eval(src, RM.ENV, {}))  # noqa: S307 - our own generated source
+            except ZeroDivisionError:
+                raise self.err(node, "division by zero") from None
+            except (ValueError, OverflowError, TypeError):
+                raise self.err(node, "invalid constant arithmetic (math domain or overflow)") from None
+            if math.isinf(v) or math.isnan(v):
+                raise self.err(node, "constant arithmetic overflows")
+            return Expr(fmt_const(v), 0, v)
+        return Expr(src, dep)
+
+    def args_of(self, ref: Tree) -> tuple[Token, bool, list[Any], Any]:
+        """Split a ``ref`` node into (name token, has parentheses, argument nodes, AXIS expr node or None)."""
+        ch = ref.children
+        name_tok = ch[0]
+        lpar = ch[1]
+        axis_expr = ch[-1]
+        args = [c for c in ch[2:-2] if c is not None]
+        return name_tok, lpar is not None, args, axis_expr
+
+    def axis_src(self, axis_node: Any, idx_args: list[Any], name: str, node: Any) -> Expr:
+        """Axis number expression for a parameter reference."""
+        if axis_node is not None and idx_args:
+            raise self.err(node, f"{name}: give the axis either as {name}(n) or with AXIS(n), not both")
+        if axis_node is not None:
+            e = self._expr(axis_node)
+        elif idx_args:
+            if len(idx_args) != 1:
+                raise self.err(node, f"{name} takes one axis number, got {len(idx_args)}")
+            e = self._expr(idx_args[0])
+        else:
+            return Expr("t.base", 0)
+        return e
+
+    def lookup_var(self, name: str) -> tuple[str, int] | None:
+        u = self.unit
+        if name in u.locals:
+            return ("L", u.locals[name])
+        if name in self.globals:
+            return ("G", self.globals[name])
+        return None
+
+    def lookup_array(self, name: str) -> tuple[str, int, int] | None:
+        u = self.unit
+        if name in u.local_arrays:
+            s, n = u.local_arrays[name]
+            return ("L", s, n)
+        if name in self.global_arrays:
+            s, n = self.global_arrays[name]
+            return ("G", s, n)
+        return None
+
+    def ref_expr(self, ref: Tree) -> Expr:
+        name_tok, parens, args, axis_node = self.args_of(ref)
+        name = str(name_tok).upper()
+        if axis_node is not None and name not in N.AXIS_PARAMS:
+            raise self.err(ref, f"AXIS(n) cannot follow {name}")
+        if name in N.AXIS_PARAMS:
+            p = N.AXIS_PARAMS[name]
+            ax = self.axis_src(axis_node, args, name, ref)
+            if name in ("DPOS", "MPOS"):
+                return Expr(f"_dpos({ax.src})", 2)
+            if name == "IDLE":
+                return Expr(f"_idle({ax.src})", 1)
+            return Expr(f"_par({p.pid}, {ax.src})", max(p.dep, ax.dep))
+        if not parens:
+            var = self.lookup_var(name)
+            if var is not None:
+                return Expr(f"{var[0]}[{var[1]}]", 0)
+            if name in self.consts:
+                v = self.consts[name]
+                return Expr(fmt_const(v), 0, v)
+            if name in N.CONSTANTS:
+                v = N.CONSTANTS[name]
+                return Expr(fmt_const(v), 0, v)
+            if self.lookup_array(name) is not None:
+                raise self.err(ref, f"array {name} needs an index: {name}(i)")
+            if name in N.FUNCTIONS or name in N.STATE_FUNCTIONS:
+                raise self.err(ref, f"{name} needs arguments in parentheses")
+            if name in self.subs_decl:
+                raise self.err(ref, f"SUB {name} cannot be used in an expression")
+            if name in N.COMMANDS:
+                raise self.err(ref, f"{name} is a command, not a value")
+            raise self.err(ref, f"unknown name {name}")
+        arr = self.lookup_array(name)
+        if arr is not None:
+            if len(args) != 1:
+                raise self.err(ref, f"array {name} takes one index, got {len(args)}")
+            i = self._expr(args[0])
+            return Expr(f"_ag({arr[0]}[{arr[1]}], {i.src})", i.dep)
+        if name in N.FUNCTIONS or name in N.STATE_FUNCTIONS:
+            lo, hi, helper = N.FUNCTIONS.get(name) or N.STATE_FUNCTIONS[name]
+            if not (lo <= len(args) <= hi):
+                want = str(lo) if lo == hi else f"{lo} to {hi}"
+                raise self.err(ref, f"{name} takes {want} argument{'s' if hi != 1 else ''}, got {len(args)}")
+            es = [self._expr(a) for a in args]
+            src = f"{helper}({', '.join(e.src for e in es)})"
+            if name == "TABLE":  # hot path: inline the bounds-checked read (_T = table.item)
+                src = f"(_T(_i) if 0 <= (_i := int({es[0].src})) < _TN else _tabx(_i))"
+            dep = max(e.dep for e in es)
+            if name in N.FUNCTIONS and all(e.const is not None for e in es):
+                return self.fold(src, Expr("", 0, 0.0), Expr("", 0, 0.0), ref)
+            return Expr(src, dep)
+        if name in self.subs_decl:
+            raise self.err(ref, f"SUB {name} cannot be called inside an expression")
+        if name in N.COMMANDS:
+            raise self.err(ref, f"{name} is a command, not a value")
+        if self.lookup_var(name) is not None or name in self.consts:
+            raise self.err(ref, f"{name} is not an array")
+        raise self.err(ref, f"unknown name {name}")
+
+    # -- pass 2: statements ----------------------------------------------------------------------
+    def emit(self, node: Any, op: str, *args: Any) -> int:
+        line, col = self.pos(node)
+        self.unit.code.append(Instr(op, line, col, args))
+        return len(self.unit.code) - 1
+
+    def patch(self, idx: int, target: int) -> None:
+        ins = self.unit.code[idx]
+        a = list(ins.args)
+        a[-1] = target
+        ins.args = tuple(a)
+
+    def here(self) -> int:
+        return len(self.unit.code)
+
+    def pass2(self, lines: list[Tree]) -> None:
+        self.blocks: list[list[Any]] = []
+        self.sub_blocks_base = 0
+        self.gotos: list[tuple[Unit, int, Token]] = []
+        for line in lines:
+            for ch in line.children:
+                if isinstance(ch, Token) and ch.type == "LABEL":
+                    lab = str(ch).rstrip(": \t").upper()
+                    if lab in self.unit.labels:
+                        raise self.err(ch, f"duplicate label {lab}")
+                    self.unit.labels[lab] = self.here()
+                elif isinstance(ch, Tree):
+                    self.stmt(ch)
+        if self.blocks:
+            b = self.blocks[-1]
+            raise self.err(b[1], self.unterminated(b[0]))
+        if self.unit is not self.main:
+            raise BasicError(self.filename, self.unit.line, self.unit.col, f"SUB {self.unit.name} without END SUB")
+        self.emit((0, 0), "end")
+        for unit, idx, tok in self.gotos:
+            lab = str(tok).upper()
+            if lab not in unit.labels:
+                raise self.err(tok, f"label {lab} not found")
+            ins = unit.code[idx]
+            ins.args = (unit.labels[lab],)
+
+    @staticmethod
+    def unterminated(kind: str) -> str:
+        return {
+            "IF": "IF without ENDIF",
+            "WHILE": "WHILE without WEND",
+            "FOR": "FOR without NEXT",
+            "REPEAT": "REPEAT without UNTIL",
+        }[kind]
+
+    def top(self, node: Any, kind: str, what: str) -> list[Any]:
+        if len(self.blocks) <= self.sub_blocks_base or self.blocks[-1][0] != kind:
+            if len(self.blocks) > self.sub_blocks_base:
+                b = self.blocks[-1]
+                ln, cl = self.pos(b[1])
+                raise self.err(node, f"{what} without {kind} ({self.unterminated(b[0])} at line {ln})")
+            raise self.err(node, f"{what} without {kind}")
+        return self.blocks[-1]
+
+    def var_target(self, tok: Token) -> tuple[str, int]:
+        name = str(tok).upper()
+        v = self.lookup_var(name)
+        if v is None:
+            if name in N.BUILTIN_NAMES:
+                raise self.err(tok, f"{name} cannot be used as a loop variable")
+            raise self.err(tok, f"unknown name {name}")
+        return v
+
+    def stmt(self, st: Tree) -> None:
+        k = st.data
+        getattr(self, "st_" + k)(st)
+
+    # block statements
+    def st_if_start(self, st: Tree) -> None:
+        cond = self.expr(st.children[1])
+        j = self.emit(st, "jf", cond, None)
+        self.blocks.append(["IF", st, j, [], False])
+
+    def st_elseif(self, st: Tree) -> None:
+        b = self.top(st, "IF", "ELSEIF")
+        if b[4]:
+            raise self.err(st, "ELSEIF after ELSE")
+        b[3].append(self.emit(st, "jmp", None))
+        self.patch(b[2], self.here())
+        cond = self.expr(st.children[1])
+        b[2] = self.emit(st, "jf", cond, None)
+
+    def st_else_(self, st: Tree) -> None:
+        b = self.top(st, "IF", "ELSE")
+        if b[4]:
+            raise self.err(st, "second ELSE in IF")
+        b[3].append(self.emit(st, "jmp", None))
+        self.patch(b[2], self.here())
+        b[2] = None
+        b[4] = True
+
+    def st_endif(self, st: Tree) -> None:
+        b = self.top(st, "IF", "ENDIF")
+        if b[2] is not None:
+            self.patch(b[2], self.here())
+        for j in b[3]:
+            self.patch(j, self.here())
+        self.blocks.pop()
+
+    def st_while_(self, st: Tree) -> None:
+        cond = self.expr(st.children[1])
+        start = self.here()
+        j = self.emit(st, "jf", cond, None)
+        self.blocks.append(["WHILE", st, start, j])
+
+    def st_wend(self, st: Tree) -> None:
+        b = self.top(st, "WHILE", "WEND")
+        self.emit(st, "jmp", b[2])
+        self.patch(b[3], self.here())
+        self.blocks.pop()
+
+    def st_for_(self, st: Tree) -> None:
+        _for, var_tok, _eq, a, _to, b, _step, c = st.children
+        var = self.var_target(var_tok)
+        ea, eb = self.expr(a), self.expr(b)
+        ec = self.expr(c) if c is not None else Expr("1.0", 0, 1.0)
+        lim_slot, step_slot = self.unit.new_slot(), self.unit.new_slot()
+        j = self.emit(st, "for_init", var, ea, eb, ec, lim_slot, step_slot, None)
+        self.blocks.append(["FOR", st, str(var_tok).upper(), var, lim_slot, step_slot, j, self.here()])
+
+    def st_next_(self, st: Tree) -> None:
+        b = self.top(st, "FOR", "NEXT")
+        name_tok = st.children[1]
+        if name_tok is not None and str(name_tok).upper() != b[2]:
+            raise self.err(name_tok, f"NEXT {str(name_tok).upper()} does not match FOR {b[2]}")
+        self.emit(st, "for_next", b[3], b[4], b[5], b[7])
+        self.patch(b[6], self.here())
+        self.blocks.pop()
+
+    def st_repeat(self, st: Tree) -> None:
+        self.blocks.append(["REPEAT", st, self.here()])
+
+    def st_until(self, st: Tree) -> None:
+        b = self.top(st, "REPEAT", "UNTIL")
+        cond = self.expr(st.children[1])
+        self.emit(st, "jf", cond, b[2])
+        self.blocks.pop()
+
+    def st_sub_start(self, st: Tree) -> None:
+        if self.blocks:
+            b = self.blocks[-1]
+            raise self.err(st, f"SUB inside a block ({self.unterminated(b[0])} at line {self.pos(b[1])[0]})")
+        name = str(st.children[2]).upper()
+        self.unit = self.subs_decl[name]
+        self.sub_blocks_base = len(self.blocks)
+
+    def st_end_sub(self, st: Tree) -> None:
+        if self.unit is self.main:
+            raise self.err(st, "END SUB without SUB")
+        if len(self.blocks) > self.sub_blocks_base:
+            b = self.blocks[-1]
+            raise self.err(b[1], self.unterminated(b[0]))
+        self.emit(st, "ret")
+        self.unit = self.main
+
+    def st_exit_sub(self, st: Tree) -> None:
+        if self.unit is self.main:
+            raise self.err(st, "EXIT SUB outside a SUB")
+        self.emit(st, "ret")
+
+    def st_return_(self, st: Tree) -> None:
+        if st.children[1] is not None:
+            self.expr(st.children[1])  # checked; the value is ignored (SUBs are not functions here)
+        self.emit(st, "ret")
+
+    def st_if_line(self, st: Tree) -> None:
+        _if, cond_node, _then, body, _else, ebody = st.children
+        cond = self.expr(cond_node)
+        j = self.emit(st, "jf", cond, None)
+        for s in body.children:
+            if isinstance(s, Tree):
+                self.stmt(s)
+        if ebody is not None:
+            je = self.emit(st, "jmp", None)
+            self.patch(j, self.here())
+            for s in ebody.children:
+                if isinstance(s, Tree):
+                    self.stmt(s)
+            self.patch(je, self.here())
+        else:
+            self.patch(j, self.here())
+
+    # simple statements
+    def st_goto(self, st: Tree) -> None:
+        idx = self.emit(st, "jmp", None)
+        self.gotos.append((self.unit, idx, st.children[1]))
+
+    def st_gosub(self, st: Tree) -> None:
+        idx = self.emit(st, "gosub", None)
+        self.gotos.append((self.unit, idx, st.children[1]))
+
+    def st_end_(self, st: Tree) -> None:
+        self.emit(st, "end")
+
+    def st_halt(self, st: Tree) -> None:
+        self.emit(st, "halt")
+
+    def st_wait_idle(self, st: Tree) -> None:
+        what = str(st.children[1]).upper()
+        if self.online:
+            raise self.err(st, "WAIT is not allowed online")
+        if what == "IDLE":
+            self.emit(st, "wait_idle")
+        elif what == "LOADED":
+            self.emit(st, "wait_loaded")
+        else:
+            raise self.err(st.children[1], f"WAIT {what}: expected WAIT IDLE, WAIT LOADED or WAIT UNTIL")
+
+    def st_wait_until(self, st: Tree) -> None:
+        if self.online:
+            raise self.err(st, "WAIT is not allowed online")
+        self.emit(st, "wait_until", self.expr(st.children[2]))
+
+    def st_runtask(self, st: Tree) -> None:
+        _rt, num, name_tok, *rest = st.children
+        name = str(name_tok).upper()
+        if name not in self.subs_decl:
+            raise self.err(name_tok, f"RUNTASK: unknown SUB {name}")
+        args = [self.expr(a) for a in rest if a is not None]
+        sub = self.subs_decl[name]
+        if len(args) != len(sub.params):
+            raise self.err(st, f"SUB {name} takes {len(sub.params)} argument(s), got {len(args)}")
+        self.emit(st, "runtask", self.expr(num), name, args)
+
+    def st_stoptask(self, st: Tree) -> None:
+        n = st.children[1]
+        self.emit(st, "stoptask", self.expr(n) if n is not None else None)
+
+    def st_decl(self, st: Tree) -> None:
+        for item in st.children[1:]:
+            name_tok, size_node, _eq, init = item.children
+            if init is not None:
+                if size_node is not None:
+                    raise self.err(init, "an array cannot have an initial value")
+                var = self.var_target(name_tok)
+                self.emit(item, "let", var, self.expr(init))
+
+    def st_const_decl(self, st: Tree) -> None:
+        pass  # evaluated in pass 1
+
+    def st_print(self, st: Tree) -> None:
+        items: list[tuple[str, Any]] = []
+        for c in st.children[1:]:
+            if c is None:
+                continue
+            if isinstance(c, Token) and c.type == "PSEP":
+                items.append(("sep", str(c)))
+            elif isinstance(c, Tree) and c.data == "pitem":
+                x = c.children[0]
+                if isinstance(x, Token) and x.type == "STRING":
+                    items.append(("s", str(x)[1:-1]))
+                else:
+                    items.append(("e", self.expr(x)))
+        self.emit(st, "print", items)
+
+    def st_print_star(self, st: Tree) -> None:
+        name = str(st.children[2]).upper()
+        if name not in N.AXIS_PARAMS:
+            raise self.err(st.children[2], f"?*{name}: {name} is not an axis parameter")
+        self.emit(st, "print_star", N.AXIS_PARAMS[name].pid)
+
+    def st_assign(self, st: Tree) -> None:
+        ref, _eq, *vals = st.children
+        name_tok, parens, args, axis_node = self.args_of(ref)
+        name = str(name_tok).upper()
+        evals = [self.expr(v) for v in vals]
+        if name in N.AXIS_PARAMS:
+            p = N.AXIS_PARAMS[name]
+            if not p.writable:
+                raise self.err(ref, f"{name} is read-only")
+            if (axis_node is not None or args) and len(evals) != 1:
+                raise self.err(ref, f"{name} for one axis takes one value, got {len(evals)}")
+            ax = None
+            if axis_node is not None or args:
+                ax = self.axis_src(axis_node, args, name, ref)
+            self.emit(st, "let_par", p.pid, ax, evals)
+            return
+        if axis_node is not None:
+            raise self.err(ref, f"AXIS(n) cannot follow {name}")
+        if len(evals) != 1 and name not in N.AXIS_PARAMS:
+            raise self.err(st, f"only axis parameters take several values ({name} = {len(evals)} values)")
+        val = evals[0]
+        if name in ("TABLE", "MODBUS_REG", "MODBUS_LONG", "OP"):
+            if len(args) != 1 or not parens:
+                raise self.err(ref, f"{name}(i) = value needs one index")
+            op = {"TABLE": "let_table", "MODBUS_REG": "let_mreg", "MODBUS_LONG": "let_mlong", "OP": "let_op"}[name]
+            self.emit(st, op, self.expr(args[0]), val)
+            return
+        if parens:
+            arr = self.lookup_array(name)
+            if arr is None:
+                if self.lookup_var(name) is not None:
+                    raise self.err(ref, f"{name} is not an array")
+                raise self.err(ref, f"unknown name {name}")
+            if len(args) != 1:
+                raise self.err(ref, f"array {name} takes one index, got {len(args)}")
+            self.emit(st, "let_arr", (arr[0], arr[1]), self.expr(args[0]), val)
+            return
+        if name in self.consts or name in N.CONSTANTS:
+            raise self.err(ref, f"cannot assign to constant {name}")
+        if name in N.BUILTIN_NAMES:
+            raise self.err(ref, f"cannot assign to {name}")
+        if self.lookup_array(name) is not None:
+            raise self.err(ref, f"array {name} needs an index")
+        if name in self.subs_decl:
+            raise self.err(ref, f"cannot assign to SUB {name}")
+        var = self.lookup_var(name)
+        if var is None:
+            raise self.err(ref, f"unknown name {name}")
+        self.emit(st, "let", var, val)
+
+    def st_call(self, st: Tree) -> None:
+        ref = st.children[0]
+        name_tok, parens, args, axis_node = self.args_of(ref)
+        name = str(name_tok).upper()
+        if name in self.subs_decl:
+            if axis_node is not None:
+                raise self.err(ref, "AXIS(n) cannot follow a SUB call")
+            sub = self.subs_decl[name]
+            if len(args) != len(sub.params):
+                raise self.err(ref, f"SUB {name} takes {len(sub.params)} argument(s), got {len(args)}")
+            self.emit(st, "call", name, [self.expr(a) for a in args])
+            return
+        if name in N.COMMANDS:
+            lo, hi, axis_ok = N.COMMANDS[name]
+            if axis_node is not None and not axis_ok:
+                raise self.err(ref, f"AXIS(n) cannot follow {name}")
+            if not (lo <= len(args) <= hi):
+                if lo == hi:
+                    want = f"{lo} argument{'s' if lo != 1 else ''}"
+                elif hi >= 64:
+                    want = f"at least {lo} argument{'s' if lo != 1 else ''}"
+                else:
+                    want = f"{lo} to {hi} arguments"
+                raise self.err(ref, f"{name} takes {want}, got {len(args)}")
+            if self.online and name == "DELAY":
+                raise self.err(ref, "DELAY is not allowed online")
+            es = [self.expr(a) for a in args]
+            ax = self.expr(axis_node) if axis_node is not None else None
+            if name in N.MOVE_COMMANDS:
+                self.emit(st, "move", name, es, ax)
+            elif name == "TABLE":
+                self.emit(st, "fill_table", es[0], es[1:])
+            elif name == "BASE":
+                self.emit(st, "base", es)
+            elif name == "DELAY":
+                self.emit(st, "delay", es[0])
+            elif name == "OP":
+                self.emit(st, "let_op", es[0], es[1])
+            elif name == "RAPIDSTOP":
+                self.emit(st, "rapidstop", es[0] if es else None)
+            elif name == "CANCEL":
+                self.emit(st, "cancel", es[0] if es else None, ax)
+            elif name == "DATUM":
+                self.emit(st, "datum", es[0], ax)
+            return
+        if name in N.AXIS_PARAMS or name in N.FUNCTIONS or name in N.STATE_FUNCTIONS:
+            raise self.err(ref, f"{name} is a value, not a command (use ?{name} to print it)")
+        if self.lookup_var(name) is not None or self.lookup_array(name) is not None:
+            raise self.err(ref, f"{name} is a variable, not a command")
+        raise self.err(ref, f"unknown command {name}")
+
+
+def compile_source(text: str, filename: str = "<program>", *, base: Program | None = None,
+                   online: bool = False) -> Program:
+    """Parse and compile ZBasic source.
+
+    Args:
+        text: program text (LF, CRLF or CR line ends).
+        filename: used in error locations.
+        base: for online commands, a loaded program whose globals, constants and SUBs are visible.
+        online: compile as an online command line (no declarations, SUBs, WAIT or DELAY).
+
+    Raises:
+        BasicError: for every syntax or semantic error, located as ``file:line:col``.
+    """
+    if not isinstance(text, str):
+        raise BasicError(filename, 1, 1, "program text must be a string")
+    src = normalize_source(text)
+    tree = parse_tree(src, filename)
+    c = _Compiler(filename, base=base, online=online)
+    try:
+        lines = [ln for ln in tree.children if isinstance(ln, Tree)]
+        c.pass1(lines)
+        c.pass2(lines)
+    except BasicError:
+        raise
+    except RecursionError:
+        raise BasicError(filename, 1, 1, "program nested too deeply") from None
+    subs = {n: u for n, u in c.subs_decl.items() if base is None or n not in base.subs}
+    if base is not None:
+        subs = dict(base.subs)
+    return Program(filename, c.main, subs, c.globals, c.global_arrays, c.consts, c.n_globals, src)
+
+
+def parse(text: str, filename: str = "<program>") -> Program:
+    """Alias of :func:`compile_source` (parse + semantic checks)."""
+    return compile_source(text, filename)

@@ -1,0 +1,93 @@
+"""Pure numeric helpers of the ZBasic run-time environment (all values are Python floats).
+
+Angles are radians.  ``INT`` truncates toward zero; ``MOD`` works on the operands
+truncated to integers, with the sign of the dividend (``-7 MOD 3 = -1``).
+Errors (domain, overflow, division by zero) raise Python exceptions that the
+controller reports as located :class:`~hil.zbasic.BasicError`.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class BasicRuntimeError(Exception):
+    """Raised by run-time helpers; the controller adds the location."""
+
+
+def _mod(a: float, b: float) -> float:
+    ia, ib = int(a), int(b)
+    if ib == 0:
+        raise ZeroDivisionError("MOD by zero")
+    return float(math.fmod(ia, ib))
+
+
+def _pow(a: float, b: float) -> float:
+    return math.pow(a, b)
+
+
+def _int(a: float) -> float:
+    return float(math.trunc(a))
+
+
+def _frac(a: float) -> float:
+    return a - math.trunc(a)
+
+
+def _sgn(a: float) -> float:
+    return 1.0 if a > 0 else (-1.0 if a < 0 else 0.0)
+
+
+def _ln(a: float) -> float:
+    return math.log(a)
+
+
+def _min(*a: float) -> float:
+    return float(min(a))
+
+
+def _max(*a: float) -> float:
+    return float(max(a))
+
+
+ENV: dict[str, object] = {
+    "__builtins__": {},
+    "abs": abs,
+    "int": int,
+    "_sqrt": math.sqrt,
+    "_sin": math.sin,
+    "_cos": math.cos,
+    "_tan": math.tan,
+    "_asin": math.asin,
+    "_acos": math.acos,
+    "_atan": math.atan,
+    "_atan2": math.atan2,
+    "_int": _int,
+    "_frac": _frac,
+    "_exp": math.exp,
+    "_ln": _ln,
+    "_sgn": _sgn,
+    "_min": _min,
+    "_max": _max,
+    "_mod": _mod,
+    "_pow": _pow,
+    "_INF": math.inf,
+    "_NAN": math.nan,
+}
+
+
+def format_number(v: float) -> str:
+    """Format a number as PRINT does: integral values without decimals, others with up to 4 decimals.
+
+    ``3.0 -> "3"``, ``2.5 -> "2.5"``, ``1/3 -> "0.3333"``, ``-0.00001 -> "0"``.
+    """
+    if v != v:
+        return "nan"
+    if v in (math.inf, -math.inf):
+        return "inf" if v > 0 else "-inf"
+    if v == int(v) and abs(v) < 1e15:
+        return str(int(v))
+    s = f"{v:.4f}".rstrip("0").rstrip(".")
+    if s in ("-0", ""):
+        s = "0"
+    return s

@@ -1,0 +1,158 @@
+'==============================================================================
+' zmc-gait 0.1.0: resident Modbus pulse-table player for a Zmotion ZMC432
+' generated file - change the inputs and run zmc-gait generate again
+' template: player.bas.j2
+' load once with ZDevelop; a host then writes a pulse table into the Modbus
+' registers and starts it (register map below, codegen.modbus_map.ModbusMap)
+' table generated alongside for the host to send:
+'   trajectory: quintic (bionic quintic)
+'     step = 50.0 mm
+'     lift = 20.0 mm
+'     period = 1.0 s
+'     duty = 0.5
+'     backswing = 15.0 mm
+'     retraction = 15.0 mm
+'     a1 = 0.0 mm/s^2
+'     a2 = 0.0 mm/s^2
+'     b1 = -20.0 mm/s^2
+'     h1 = 346.4101615137755 mm
+'   gait: trot (phase offsets LF 0.0, RF 0.5, LH 0.5, RH 0.0; duty 0.5)
+'   101 rows x 8 axes, 10 servo ticks (0.01 s) per row, servo period 0.001 s
+'   1632 registers from MODBUS_REG(0)
+'   sha256 d4f60144487f5867e27284d898194886d92f155f59ef3c926240f624f8615514
+' robot: paper-quadruped
+' axes (BASE order, table columns):
+'   axis 0 = LF.hip (direction 1)
+'   axis 1 = LF.knee (direction 1)
+'   axis 2 = RF.hip (direction -1)
+'   axis 3 = RF.knee (direction -1)
+'   axis 4 = LH.hip (direction 1)
+'   axis 5 = LH.knee (direction 1)
+'   axis 6 = RH.hip (direction -1)
+'   axis 7 = RH.knee (direction -1)
+' Modbus register map (all assumed):
+'   MODBUS_REG(0)   start flag: host writes 1, the player clears it when it takes the job
+'   MODBUS_REG(1)   status: 0 idle, 1 running, 2 done, 3 refused or stopped
+'   MODBUS_REG(2)   rows including the closing row
+'   MODBUS_REG(3)   servo ticks per row
+'   MODBUS_REG(4)   cycles (0 = until input 1 is on)
+'   MODBUS_REG(5)   axes per row (must be 8)
+'   MODBUS_LONG(16 + 2 * (r * 8 + c))   row r, column c: int32, low word first
+' assumed settings in force:
+'   linkage.c_mm = 65.0
+'   legs.LF.mirror_x = true
+'   legs.RF.mirror_x = true
+'   legs.RF.hip.direction = -1
+'   legs.RF.knee.direction = -1
+'   legs.RH.hip.direction = -1
+'   legs.RH.knee.direction = -1
+'   motors.axis = [0, 1, 2, 3, 4, 5, 6, 7]
+'   motors.pulses_per_rev = 10000
+'   motors.gear = 10.0
+'   motors.max_pulse_hz = 500000.0
+'   motors.max_accel = 4000000.0
+'   motors.soft_min_deg = -35.0
+'   motors.soft_max_deg = 35.0
+'   controller.servo_period_s = 0.001
+'   controller.motion_buffer = 128
+'   controller.atype = 1
+'   controller.estop_input = 0
+'   controller.stop_input = 1
+'   controller.running_output = 0
+'   controller.approach_speed = 20000.0
+'   controller.approach_accel = 200000.0
+'   controller.baud = 38400
+'   physics.hip_spacing_mm = 600.0
+'   physics.hip_width_mm = 440.0
+'   physics.thigh_mass_kg = 1.5
+'   physics.shank_mass_kg = 0.5
+'   physics.foot_radius_mm = 15.0
+'   physics.kp = 3000.0
+'   physics.kv = 50.0
+'   physics.torque_limit_nm = 120.0
+'   physics.link_radius_mm = 20.0
+'   physics.armature_kgm2 = 0.01
+'   physics.com_offset_mm = 0.0
+'   main task = 0, estop watcher task = 1
+'==============================================================================
+
+DIM zc_rows, zc_ticks, zc_cycles, zc_axes, zc_cycle, zc_row, zc_i, zc_done
+
+' ---- axis set-up: positions in pulses (UNITS = 1)
+BASE(0,1,2,3,4,5,6,7)
+ATYPE = 1,1,1,1,1,1,1,1
+UNITS = 1,1,1,1,1,1,1,1
+SPEED = 20000,20000,20000,20000,20000,20000,20000,20000
+ACCEL = 200000,200000,200000,200000,200000,200000,200000,200000
+DECEL = 200000,200000,200000,200000,200000,200000,200000,200000
+MERGE = OFF
+
+' ---- guarded start: refuse while the emergency stop is on
+IF IN(0) = ON THEN
+    PRINT "zmc-gait: emergency stop input 0 is on, not starting"
+    MODBUS_REG(1) = 3
+    END
+ENDIF
+DATUM(0)
+RUNTASK 1, estop_watch
+
+' ---- move to the rest pose and wait for jobs
+MOVEABS(0,0,0,0,0,0,0,0)
+WAIT IDLE
+MODBUS_REG(1) = 0
+WHILE 1
+    WAIT UNTIL MODBUS_REG(0) = 1
+    MODBUS_REG(0) = 0
+    zc_rows = MODBUS_REG(2)
+    zc_ticks = MODBUS_REG(3)
+    zc_cycles = MODBUS_REG(4)
+    zc_axes = MODBUS_REG(5)
+    IF zc_axes <> 8 THEN
+        MODBUS_REG(1) = 3
+    ELSEIF zc_rows < 2 THEN
+        MODBUS_REG(1) = 3
+    ELSEIF zc_ticks < 1 THEN
+        MODBUS_REG(1) = 3
+    ELSE
+        MODBUS_REG(1) = 1
+        MOVEABS(MODBUS_LONG(16), MODBUS_LONG(18), MODBUS_LONG(20), MODBUS_LONG(22), MODBUS_LONG(24), MODBUS_LONG(26), MODBUS_LONG(28), MODBUS_LONG(30))
+        WAIT IDLE
+        OP(0, ON)
+        MERGE = ON
+        zc_cycle = 0
+        zc_done = 0
+        WHILE zc_done = 0
+            zc_row = 1
+            WHILE zc_row < zc_rows
+                zc_i = 16 + zc_row * 16
+                MOVE_PTABS(zc_ticks, MODBUS_LONG(zc_i), MODBUS_LONG(zc_i + 2), MODBUS_LONG(zc_i + 4), MODBUS_LONG(zc_i + 6), MODBUS_LONG(zc_i + 8), MODBUS_LONG(zc_i + 10), MODBUS_LONG(zc_i + 12), MODBUS_LONG(zc_i + 14))
+                zc_row = zc_row + 1
+            WEND
+            zc_cycle = zc_cycle + 1
+            IF zc_cycle = zc_cycles THEN
+                zc_done = 1
+            ENDIF
+            IF zc_cycles = 0 THEN
+                IF IN(1) = ON THEN
+                    zc_done = 1
+                ENDIF
+            ENDIF
+        WEND
+        WAIT IDLE
+        MERGE = OFF
+        OP(0, OFF)
+        MOVEABS(0,0,0,0,0,0,0,0)
+        WAIT IDLE
+        MODBUS_REG(1) = 2
+    ENDIF
+WEND
+END
+
+' ---- task 1: emergency stop
+SUB estop_watch()
+    WAIT UNTIL IN(0) = ON
+    STOPTASK 0
+    RAPIDSTOP(2)
+    OP(0, OFF)
+    MODBUS_REG(1) = 3
+END SUB

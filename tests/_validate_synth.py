@@ -1,0 +1,103 @@
+"""Synthetic controller traces for the validator tests: exact linear interpolation between table rows.
+
+Not a test module (no ``test_`` prefix): helpers imported by tests/test_validate*.py.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+try:  # the real Trace once hil/controller.py exists
+    from hil.controller import Trace as _RealTrace
+except ImportError:  # pragma: no cover - only while the colleague's module is missing
+    _RealTrace = None
+
+
+@dataclass
+class FakeTrace:
+    """The fields of hil.controller.Trace the validator reads."""
+
+    ticks: np.ndarray
+    dpos: np.ndarray
+    units: np.ndarray
+    servo_period: float
+    timed_out: bool = False
+    console: list = field(default_factory=list)
+
+    def pulses(self) -> np.ndarray:
+        return self.dpos * self.units
+
+
+def make_trace(dpos: np.ndarray, servo_period: float = 0.001, timed_out: bool = False):
+    """A Trace (the real class when available) from positions in pulses (UNITS = 1)."""
+    dpos = np.asarray(dpos, dtype=float)
+    ticks = np.arange(dpos.shape[0], dtype=np.int64)
+    units = np.ones(dpos.shape[1])
+    if _RealTrace is not None:
+        return _RealTrace(ticks=ticks, dpos=dpos, units=units, servo_period=servo_period,
+                          timed_out=timed_out, console=[])
+    return FakeTrace(ticks, dpos, units, servo_period, timed_out)
+
+
+def bang_bang(start: np.ndarray, end: np.ndarray, accel: float, servo: float) -> np.ndarray:
+    """Rest-to-rest move sampled every servo tick (excluding the start, including the end).
+
+    Constant acceleration then deceleration, the longest axis at ``accel``; per-tick
+    second differences of a sampled curve never exceed its peak acceleration.
+    """
+    start = np.asarray(start, dtype=float)
+    end = np.asarray(end, dtype=float)
+    d = end - start
+    dmax = float(np.abs(d).max())
+    if dmax == 0:
+        return np.empty((0, start.size))
+    T = 2.0 * math.sqrt(dmax / accel)
+    n = max(2, math.ceil(T / servo))
+    T = n * servo
+    t = np.arange(1, n + 1) * servo
+    s = np.where(t <= T / 2, 2 * (t / T) ** 2, 1 - 2 * ((T - t) / T) ** 2)
+    return start + s[:, None] * d[None, :]
+
+
+def table_run(positions: np.ndarray, dt_ticks: int, cycles: int) -> np.ndarray:
+    """The MOVE_PTABS replay of ``cycles`` cycles: every tick after row 0 up to the last cycle's end."""
+    p = np.asarray(positions, dtype=float)
+    out = []
+    frac = np.arange(1, dt_ticks + 1) / dt_ticks
+    for _ in range(cycles):
+        for r in range(1, p.shape[0]):
+            out.append(p[r - 1] + frac[:, None] * (p[r] - p[r - 1]))
+    return np.vstack(out)
+
+
+def synth_trace(table, *, cycles: int = 2, n_axes: int = 8, dwell: int = 7, tail: int = 5,
+                approach_accel: float = 2.0e5, rows: np.ndarray | None = None, dt_ticks: int | None = None,
+                timed_out: bool = False, rest: np.ndarray | None = None):
+    """(trace, t0): rest -> row 0 (bang-bang) -> dwell -> table x cycles -> rest, like the trot program.
+
+    ``rows``/``dt_ticks`` replace what is replayed (to fake a tampered program), the
+    validator still gets ``table``.
+    """
+    servo = table.servo_period
+    played = table.positions if rows is None else rows
+    dtk = table.dt_ticks if dt_ticks is None else dt_ticks
+    rest = np.zeros(n_axes) if rest is None else rest
+    cols = list(table.axes)
+
+    def full(block: np.ndarray) -> np.ndarray:
+        out = np.tile(rest, (block.shape[0], 1))
+        out[:, cols] = block
+        return out
+
+    first = np.asarray(played[0], dtype=float)
+    parts = [rest[None, :], full(bang_bang(rest[cols], first, approach_accel, servo))]
+    parts.append(full(np.tile(first, (dwell, 1))))
+    t0 = sum(len(x) for x in parts) - 1
+    run = table_run(played, dtk, cycles)
+    parts.append(full(run))
+    parts.append(full(bang_bang(run[-1], rest[cols], approach_accel, servo)))
+    parts.append(np.tile(rest, (tail, 1)))
+    return make_trace(np.vstack(parts), servo, timed_out), t0

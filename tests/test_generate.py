@@ -1,0 +1,216 @@
+"""`zmc-gait generate`: golden files (syrupy) and the command as a user runs it.
+
+Goldens live under tests/__snapshots__/test_generate/ as plain files (.bas, .csv,
+.json), compared byte for byte.  After an intended change of output, regenerate
+them with ``pytest tests/test_generate.py --snapshot-update`` and review the diff.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from syrupy.extensions.single_file import SingleFileSnapshotExtension, WriteMode
+
+from codegen import __version__
+from codegen.gait import get_gait
+from codegen.render import generate
+from codegen.robot import default_robot
+from codegen.trajectory import TrajectoryParams
+
+
+class BasSnapshot(SingleFileSnapshotExtension):
+    _write_mode = WriteMode.BINARY
+    file_extension = "bas"
+
+
+class CsvSnapshot(SingleFileSnapshotExtension):
+    _write_mode = WriteMode.BINARY
+    file_extension = "csv"
+
+
+class JsonSnapshot(SingleFileSnapshotExtension):
+    _write_mode = WriteMode.BINARY
+    file_extension = "json"
+
+
+CASES = {
+    "trot-quintic": dict(kind="quintic", template="trot"),
+    "trot-cycloid": dict(kind="cycloid", template="trot"),
+    "trot-cubic": dict(kind="cubic", template="trot"),
+    "single-leg-quintic": dict(kind="quintic", template="single-leg"),
+    "player-quintic": dict(kind="quintic", template="player"),
+}
+
+
+def library_program(kind: str, template: str):
+    robot = default_robot()
+    return generate(robot, kind, TrajectoryParams(h1=robot.leg.h1), get_gait("trot"), template=template)
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def golden_case(request):
+    return request.param, library_program(**CASES[request.param])
+
+
+def test_golden_bas(golden_case, snapshot):
+    _, prog = golden_case
+    assert prog.bas.encode("ascii") == snapshot.use_extension(BasSnapshot)
+
+
+def test_golden_pulses_csv(golden_case, snapshot):
+    _, prog = golden_case
+    assert prog.csv.encode("ascii") == snapshot.use_extension(CsvSnapshot)
+
+
+def test_golden_manifest(golden_case, snapshot):
+    _, prog = golden_case
+    assert prog.manifest_json.encode("ascii") == snapshot.use_extension(JsonSnapshot)
+
+
+# ----------------------------------------------------------------------------- manifest content
+
+
+def test_manifest_hashes_match_the_files(golden_case):
+    import hashlib
+
+    _, prog = golden_case
+    m = json.loads(prog.manifest_json)
+    assert m["sha256"]["bas"] == hashlib.sha256(prog.bas.encode()).hexdigest()
+    assert m["sha256"]["pulses_csv"] == hashlib.sha256(prog.csv.encode()).hexdigest() == m["table"]["sha256"]
+
+
+def test_manifest_records_inputs_robot_assumed_and_checks(golden_case):
+    name, prog = golden_case
+    m = json.loads(prog.manifest_json)
+    robot = default_robot()
+    assert m["tool"] == {"name": "zmc-gait", "version": __version__}
+    assert m["inputs"]["trajectory"] == CASES[name]["kind"] and m["inputs"]["template"] == CASES[name]["template"]
+    assert m["inputs"]["params"]["step"] == 50.0 and m["inputs"]["cycles"] == 10
+    assert m["robot"] == json.loads(json.dumps(robot.to_dict()))
+    assert set(m["assumed"]) == set(robot.assumed)
+    assert m["checks"]["passed"] is True and set(m["checks"]["results"].values()) == {"passed"}
+
+
+def test_manifest_json_is_sorted_and_stable(golden_case):
+    _, prog = golden_case
+    text = prog.manifest_json
+    assert text == json.dumps(json.loads(text), sort_keys=True, indent=2) + "\n"
+
+
+# ----------------------------------------------------------------------------- the command
+
+
+def test_cli_writes_the_three_files_with_the_library_bytes(cli_run, tmp_path):
+    r = cli_run("generate", "--trajectory", "cycloid", "-o", tmp_path / "out" / "walk.bas")
+    assert r.returncode == 0, r.stderr
+    prog = library_program("cycloid", "trot")
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["walk.bas", "walk.manifest.json", "walk.pulses.csv"]
+    assert (out / "walk.bas").read_bytes() == prog.bas.encode()
+    assert (out / "walk.pulses.csv").read_bytes() == prog.csv.encode()
+    assert (out / "walk.manifest.json").read_bytes() == prog.manifest_json.encode()
+
+
+def test_cli_output_is_byte_identical_across_runs(cli_run, tmp_path):
+    a = cli_run("generate", "--template", "player", "-o", tmp_path / "a" / "p.bas")
+    b = cli_run("generate", "--template", "player", "-o", tmp_path / "b" / "p.bas")
+    assert a.returncode == b.returncode == 0
+    for name in ("p.bas", "p.pulses.csv", "p.manifest.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_cli_single_leg_writes_two_columns(cli_run, tmp_path):
+    r = cli_run("generate", "--template", "single-leg", "--leg", "RH", "-o", tmp_path / "leg.bas")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "leg.pulses.csv").read_text().split("\n")[0] == "tick,axis6,axis7"
+
+
+def write_robot(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "robot.toml"
+    p.write_text(text)
+    return p
+
+
+VIOLATING = {
+    "pulse_rate": ("[motors]\nmax_pulse_hz = 20000.0\n", "exceeds max_pulse_hz 20000"),
+    "accel": ("[motors]\nmax_accel = 100000.0\n", "exceeds max_accel 100000"),
+    "soft_limit": ("[motors]\nsoft_min_deg = -5.0\nsoft_max_deg = 5.0\n", "beyond the soft limit"),
+    "float_range": ("[motors]\npulses_per_rev = 100000000\nmax_pulse_hz = 1e12\nmax_accel = 1e15\n",
+                    "not exact in a 32-bit float TABLE"),
+}
+
+
+@pytest.mark.parametrize("kind", list(VIOLATING))
+def test_cli_refuses_each_violation_kind_in_one_line_and_writes_nothing(cli_run, tmp_path, kind):
+    toml, text = VIOLATING[kind]
+    robot = write_robot(tmp_path, toml)
+    out = tmp_path / "out"
+    r = cli_run("generate", "--robot", robot, "-o", out / "trot.bas")
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"zmc-gait: error: {kind}: axis ")
+    assert text in r.stderr and " at t=" in r.stderr
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_cli_allow_violations_writes_and_says_so(cli_run, tmp_path):
+    robot = write_robot(tmp_path, VIOLATING["pulse_rate"][0])
+    r = cli_run("generate", "--robot", robot, "--allow-violations", "-o", tmp_path / "t.bas")
+    assert r.returncode == 0, r.stderr
+    assert "' WARNING: written with --allow-violations" in (tmp_path / "t.bas").read_text()
+    m = json.loads((tmp_path / "t.manifest.json").read_text())
+    assert m["checks"]["passed"] is False and m["inputs"]["allow_violations"] is True
+
+
+def test_cli_failure_leaves_earlier_files_untouched(cli_run, tmp_path):
+    ok = cli_run("generate", "-o", tmp_path / "t.bas")
+    assert ok.returncode == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    robot = write_robot(tmp_path, VIOLATING["accel"][0])
+    bad = cli_run("generate", "--robot", robot, "--trajectory", "cubic", "-o", tmp_path / "t.bas")
+    assert bad.returncode == 2
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.name != "robot.toml"}
+    assert after == before
+
+
+def test_cli_dry_run_prints_the_summary_and_writes_nothing(cli_run, tmp_path):
+    r = cli_run("generate", "--dry-run", "-o", tmp_path / "out" / "t.bas", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "samples: 100 per cycle" in r.stdout and "table: 101 rows x 8 axes" in r.stdout
+    assert "program: " in r.stdout and "checks: passed" in r.stdout
+    assert all(f"{a} " in r.stdout for a in ("LF.hip", "RH.knee"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_dry_run_with_a_violation_shows_it_and_exits_2(cli_run, tmp_path):
+    robot = write_robot(tmp_path, VIOLATING["pulse_rate"][0])
+    r = cli_run("generate", "--dry-run", "--robot", robot)
+    assert r.returncode == 2
+    assert "violation(s)" in r.stdout and r.stderr.startswith("zmc-gait: error: pulse_rate: ")
+
+
+def test_cli_dry_run_summary_shows_peaks_against_limits(cli_run):
+    r = cli_run("generate", "--dry-run", "--trajectory", "cubic")
+    prog = library_program("cubic", "trot")
+    assert r.stdout == prog.summary
+    assert "/ 500000" in r.stdout and "/ 4000000" in r.stdout
+
+
+def test_cli_without_output_is_a_usage_error(cli_run):
+    r = cli_run("generate")
+    assert r.returncode == 2 and "-o/--output is required" in r.stderr
+
+
+def test_cli_bad_dt_exits_2_naming_dt_and_the_servo_period(cli_run, tmp_path):
+    r = cli_run("generate", "--dt", "0.0025", "-o", tmp_path / "t.bas")
+    assert r.returncode == 2
+    assert r.stderr.strip() == ("zmc-gait: error: dt=0.0025 s must be a whole number of servo periods "
+                                "(servo period 0.001 s)")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_unreachable_trajectory_exits_2_and_writes_nothing(cli_run, tmp_path):
+    r = cli_run("generate", "--step", "200", "-o", tmp_path / "t.bas")
+    assert r.returncode == 2 and "out of reach" in r.stderr
+    assert list(tmp_path.iterdir()) == []
