@@ -338,8 +338,113 @@ def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, l
 # ----------------------------------------------------------------------------- hil
 # (simulated controller and serial link: see hil)
 
+
+@main.group("hil")
+def hil_group() -> None:
+    """Replay programs hardware-in-the-loop."""
+
+
+@hil_group.command("sim")
+@click.argument("program", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--pulses", "pulses_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Pulse table CSV. Default: NAME.pulses.csv beside PROGRAM, if present.")
+@click.option("--seconds", type=FLOAT, default=10.0, show_default=True, help="Simulated time limit, s.")
+@robot_option
+@click.option("--inputs", "inputs_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Input changes, one 'time_s input state' per line ('#' comments).")
+@click.option("--trace", "trace_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the per-tick trace (.npz).")
+@click.option("--report", "report_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the checks as JSON (passed, checks[name, passed, detail, ...]).")
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Plot planned vs replayed motor positions and the foot path (.png or .svg).")
+@click.option("--console", "console_file", default=None,
+              help="Write the program's PRINT output, one line per PRINT, to FILE or - (stdout; "
+                   "the check table then goes to stderr).")
+def hil_sim(program: Path, pulses_file: Path | None, seconds: float, robot_file: Path | None,
+            inputs_file: Path | None, trace_file: Path | None, report_file: Path | None,
+            plot_file: Path | None, console_file: str | None) -> None:
+    """Run PROGRAM.bas on the simulated ZMC432 and validate every servo tick.
+
+    Uses NAME.pulses.csv and NAME.manifest.json beside the program (the manifest gives the
+    robot, trajectory, gait and cycles); without a pulse table only the checks that need
+    none run. Exit 0 when every check passes, 1 when one fails, 2 on bad input.
+    """
+    from codegen.errors import ValidationFailed
+    from codegen.fileio import atomic_write
+    from codegen.robot import load_robot
+    from hil import sim
+
+    if plot_file is not None and plot_file.suffix.lower() not in (".png", ".svg"):
+        fail(f"--plot must name a .png or .svg file, got {plot_file.name!r}")
+    r = load_robot(robot_file) if robot_file is not None else None
+    result = sim.simulate_program(program, pulses_file, seconds, r, inputs_file)
+    if trace_file is not None:
+        sim.save_trace(result.trace, trace_file)
+    if report_file is not None:
+        atomic_write(report_file, sim.report_json(result))
+    if plot_file is not None:
+        from hil.plots import save_sim_plot
+
+        save_sim_plot(result, plot_file)
+    if console_file is not None:
+        write_output(console_file, sim.console_text(result))
+    click.echo(sim.format_report(result), nl=False, err=console_file == "-")
+    if not result.report.passed:
+        failed = [c.name for c in result.report.failures]
+        raise ValidationFailed(f"hil sim {program.name}: {len(failed)} of {len(result.report.checks)} "
+                               f"checks failed: {', '.join(failed)}")
+
 # ----------------------------------------------------------------------------- physics
 # (MuJoCo check: see codegen.physics)
+
+
+@main.command()
+@click.option("--trajectory", "kind", type=click.Choice(["quintic", "cycloid", "cubic", "all"]), default="all",
+              show_default=True, help="Foot trajectory kind, or all three.")
+@trajectory_options(with_kind=False)
+@click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
+              show_default=True)
+@click.option("--seconds", type=FLOAT, default=10.0, show_default=True, help="Simulated walking time, s.")
+@click.option("--friction", type=FLOAT, default=None,
+              help="Foot-floor friction coefficient. Default: the robot file's physics.friction.")
+@click.option("--format", "fmt", type=click.Choice(["table", "json"]), default="table", show_default=True)
+@click.option("--plot", "plot_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write displacement against time and slip per step (.png or .svg).")
+@robot_option
+def physics(kind: str, gait_name: str, seconds: float, friction: float | None, fmt: str,
+            plot_file: Path | None, robot_file: Path | None, **kw: Any) -> None:
+    """Walk the robot in MuJoCo on the generated pulse table and measure it.
+
+    Prints body displacement against the no-slip prediction S/(duty*T)*t and the paper's
+    50 mm/s, foot slip per step, body height, pitch and roll ranges and whether it fell,
+    then the assumptions in force. JSON: a list of objects, one per trajectory.
+    """
+    import time
+
+    from codegen import gait, physics as phys
+    from codegen.robot import load_robot
+
+    r = load_robot(robot_file)
+    g = gait.get_gait(gait_name)
+    params = pop_trajectory_params(kw, r, g.duty)
+    kinds = ["quintic", "cycloid", "cubic"] if kind == "all" else [kind]
+    if plot_file is not None:
+        from codegen.plots import format_for
+
+        format_for(plot_file)  # refuse a bad suffix before simulating
+    start = time.perf_counter()
+    results = phys.run_physics_many(r, kinds, params, g, seconds, friction,
+                                    progress=lambda line: click.echo(f"physics: {line}", err=True))
+    wall = time.perf_counter() - start
+    for res in results:
+        click.echo(f"physics: {res.trajectory}: {res.displacement_mm:.0f} mm in {res.seconds:g} s"
+                   f"{', FELL' if res.fell else ''}", err=True)
+    click.echo(f"physics: done in {wall:.1f} s wall", err=True)
+    if plot_file is not None:
+        phys.save_physics_figure(results, plot_file)
+        click.echo(f"wrote {plot_file}", err=True)
+    click.echo(phys.results_json(results) if fmt == "json" else phys.format_table(results, params), nl=False)
 
 
 _NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", None) or getattr(

@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
 
 from .errors import ParameterError
-from .gait import Gait, gait_track, leg_times
+from .gait import Gait, leg_times
 from .kinematics import linkage_inverse
 from .pulses import PulseTable, build_pulse_table, pulses_to_angles
 from .robot import Leg, Robot
@@ -44,15 +44,20 @@ MM = 1e-3  #: metres per millimetre
 MODEL_CHOICES: tuple[tuple[str, str], ...] = (
     ("model.body_mass", "body box mass = body.mass_kg - 4 * (thigh + shank mass): body.mass_kg is the whole robot"),
     ("model.hip_height", "hips in the body box's horizontal mid-plane"),
-    ("model.actuation", "position servos act on the joint angles theta1, theta2 (linkage rigid and lossless)"),
+    ("model.actuation", "PD servos on the joint angles theta1, theta2 with the command's speed fed forward: "
+                        "kp*(q_cmd - q) + kv*(qdot_cmd - qdot), clamped to the torque limit (linkage rigid, lossless)"),
     ("model.contacts", "only the foot spheres (and the body box) touch the floor; legs do not collide"),
     ("model.friction_cone", "elliptic friction cone, impratio 10 (stiff friction, little creep below the limit)"),
-    ("model.start", "starts at the table's first row, feet on the floor; the command holds that row for the settle time"),
+    ("model.start", "starts level at the table's first row, feet 0.5 mm above the floor; the command holds that row "
+                    "for the settle time before the walk"),
 )
 
-FELL_HEIGHT_FRACTION = 0.5  #: fell when the hips sink below this fraction of h1
+FELL_HEIGHT_FRACTION = 0.5  #: fell when the hips sink below this fraction of h1 ...
+FELL_BODY_MARGIN_MM = 10.0  #: ... or to within this of the body box resting on the floor
 FELL_TILT_DEG = 45.0  #: fell when |roll| or |pitch| exceeds this
 CONTACT_THRESHOLD_N = 5.0  #: a foot is in contact when its normal force exceeds this
+SETTLE_S = 0.5  #: default time the robot stands on the first row before the walk, s
+MAX_SECONDS = 120.0  #: longest walk: every physics step's sensor data is kept (about 0.45 MB per simulated s)
 
 
 # ----------------------------------------------------------------------------- commands
@@ -138,6 +143,13 @@ def body_box_mass_kg(robot: Robot) -> float:
     return m
 
 
+def _friction(robot: Robot, friction: float | None) -> float:
+    mu = robot.physics.friction if friction is None else float(friction)
+    if not (math.isfinite(mu) and mu >= 0):
+        raise ParameterError(f"friction must be >= 0, got {friction!r}")
+    return mu
+
+
 def _f(v: float) -> str:
     return repr(float(v))
 
@@ -145,9 +157,7 @@ def _f(v: float) -> str:
 def build_mjcf(robot: Robot, friction: float | None = None) -> str:
     """MJCF text of the robot on a floor.  ``friction`` (Coulomb, foot-floor) defaults to ``physics.friction``."""
     ph = robot.physics
-    mu = ph.friction if friction is None else float(friction)
-    if not (math.isfinite(mu) and mu >= 0):
-        raise ParameterError(f"friction must be >= 0, got {friction!r}")
+    mu = _friction(robot, friction)
     body = robot.body
     l1, l2 = robot.leg.thigh_mm * MM, robot.leg.shank_mm * MM
     r_foot = ph.foot_radius_mm * MM
@@ -201,7 +211,8 @@ def build_mjcf(robot: Robot, friction: float | None = None) -> str:
           friction="{fr}" rgba="0.8 0.8 0.8 1"/>
     <body name="body" pos="0 0 1">
       <freejoint name="root"/>
-      <geom name="body" type="box" pos="{_f(ph.com_offset_mm * MM)} 0 0" size="{_f(body.length_mm * MM / 2)} {_f(body.width_mm * MM / 2)} {_f(body.height_mm * MM / 2)}"
+      <geom name="body" type="box" pos="{_f(ph.com_offset_mm * MM)} 0 0"
+            size="{_f(body.length_mm * MM / 2)} {_f(body.width_mm * MM / 2)} {_f(body.height_mm * MM / 2)}"
             mass="{_f(body_box_mass_kg(robot))}" contype="2" conaffinity="1" rgba="0.6 0.6 0.6 1"/>
       <site name="body" pos="0 0 0" size="0.01"/>{''.join(legs_xml)}
     </body>
@@ -247,6 +258,7 @@ class SensorLayout:
 
 
 def sensor_layout(robot: Robot, model: mujoco.MjModel) -> SensorLayout:
+    """Where each sensor of :func:`build_mjcf` sits in ``sensordata`` (SI units: m, quaternion, m/s, rad/s, N, rad)."""
     adr = lambda name: int(model.sensor_adr[model.sensor(name).id])  # noqa: E731
     legs = [leg.name for leg in robot.legs]
     return SensorLayout(
@@ -282,12 +294,13 @@ def actuator_controls(robot: Robot, commands: np.ndarray, velocities: np.ndarray
 def simulate(
     model: mujoco.MjModel, qpos0: np.ndarray, controls: np.ndarray, steps_per_tick: int = 1, threads: int = 1
 ) -> np.ndarray:
-    """Step ``model`` from rest at ``qpos0``; ``controls[..., k, :]`` (:func:`actuator_controls`) is held for servo tick ``k``.
+    """Step ``model`` from rest at ``qpos0``, holding ``controls[..., k, :]`` for servo tick ``k``.
 
-    ``controls`` is (ticks, nu) or a batch (nbatch, ticks, nu) of runs (``qpos0`` then
-    (nq,) for all or (nbatch, nq)), stepped on up to ``threads`` threads (``mujoco.rollout``).  Returns the
-    sensor data after every physics step, (ticks·steps_per_tick, nsensordata), or with
-    a leading batch axis.
+    ``controls`` are actuator inputs (:func:`actuator_controls`), (ticks, nu), or a
+    batch (nbatch, ticks, nu) of runs stepped on up to ``threads`` threads
+    (``mujoco.rollout``); ``qpos0`` is (nq,) for all runs or (nbatch, nq).  Returns
+    the sensor data after every physics step, (ticks·steps_per_tick, nsensordata),
+    with a leading batch axis for a batch.
     """
     from mujoco import rollout
 
@@ -367,7 +380,12 @@ class PhysicsResult:
         return d
 
 
-def assumptions(robot: Robot, friction: float | None = None) -> tuple[tuple[str, Any], ...]:
+def fell_height_mm(robot: Robot) -> float:
+    """Hip height (mm) below which the robot has fallen: half of h1, or the body box (nearly) on the floor."""
+    return max(FELL_HEIGHT_FRACTION * robot.leg.h1, robot.body.height_mm / 2 + FELL_BODY_MARGIN_MM)
+
+
+def assumptions(robot: Robot, friction: float | None = None, settle_s: float = SETTLE_S) -> tuple[tuple[str, Any], ...]:
     """Every setting of the model that the paper does not give, as (key, value in force).
 
     All ``physics.*`` settings (``friction`` as overridden), then :data:`MODEL_CHOICES`
@@ -379,8 +397,10 @@ def assumptions(robot: Robot, friction: float | None = None) -> tuple[tuple[str,
         out = [(k, float(friction) if k == "physics.friction" else v) for k, v in out]
     out += list(MODEL_CHOICES)
     out += [
+        ("measure.settle_s", float(settle_s)),
         ("measure.contact_threshold_n", CONTACT_THRESHOLD_N),
-        ("measure.fell", f"hip height < {FELL_HEIGHT_FRACTION:g}*h1 or |roll| or |pitch| > {FELL_TILT_DEG:g} deg"),
+        ("measure.fell", f"hip height < {fell_height_mm(robot):.6g} mm (max of {FELL_HEIGHT_FRACTION:g}*h1 and body "
+                         f"half-height + {FELL_BODY_MARGIN_MM:g} mm) or |roll| or |pitch| > {FELL_TILT_DEG:g} deg"),
     ]
     return tuple(out)
 
@@ -402,17 +422,22 @@ class WalkPlan:
 
 def plan_walk(
     robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, seconds: float = 10.0, *,
-    settle_s: float = 0.5, dt: float = 0.01,
+    settle_s: float = SETTLE_S, dt: float = 0.01,
 ) -> WalkPlan:
-    """The pulse table of ``kind`` and its servo-tick joint commands: hold row 0 for ``settle_s``, then walk ``seconds``."""
-    if not (math.isfinite(seconds) and seconds > 0):
-        raise ParameterError(f"seconds must be > 0, got {seconds!r}")
-    if not (math.isfinite(settle_s) and settle_s >= 0):
-        raise ParameterError(f"settle time must be >= 0, got {settle_s!r}")
+    """The pulse table of ``kind`` and its servo-tick joint commands.
+
+    Row 0 is held for ``settle_s``, then the table plays for ``seconds``.
+    """
+    if not (math.isfinite(seconds) and 0 < seconds <= MAX_SECONDS):
+        raise ParameterError(f"seconds must be > 0 and <= {MAX_SECONDS:g}, got {seconds!r}")
+    if not (math.isfinite(settle_s) and 0 <= settle_s <= MAX_SECONDS):
+        raise ParameterError(f"settle time must be >= 0 and <= {MAX_SECONDS:g} s, got {settle_s!r}")
     servo = robot.controller.servo_period_s
     table = build_pulse_table(robot, make(kind, params), gait, dt)
     settle_ticks = int(round(settle_s / servo))
     walk_ticks = int(round(seconds / servo))
+    if walk_ticks < 1:
+        raise ParameterError(f"seconds must be at least one servo period ({servo:g} s), got {seconds!r}")
     ticks = np.concatenate([np.zeros(settle_ticks, dtype=np.int64), np.arange(walk_ticks, dtype=np.int64)])
     moving = np.concatenate([np.zeros(settle_ticks, dtype=np.int64), np.ones(walk_ticks, dtype=np.int64)])
     commands = servo_commands(robot, table, ticks)
@@ -428,13 +453,6 @@ def _steps_per_tick(robot: Robot) -> int:
     return n
 
 
-def _friction(robot: Robot, friction: float | None) -> float:
-    mu = robot.physics.friction if friction is None else float(friction)
-    if not (math.isfinite(mu) and mu >= 0):
-        raise ParameterError(f"friction must be >= 0, got {friction!r}")
-    return mu
-
-
 def run_physics(
     robot: Robot,
     kind: str,
@@ -443,7 +461,7 @@ def run_physics(
     seconds: float = 10.0,
     friction: float | None = None,
     *,
-    settle_s: float = 0.5,
+    settle_s: float = SETTLE_S,
     dt: float = 0.01,
 ) -> PhysicsResult:
     """Walk the robot in MuJoCo on the pulse table of ``kind`` and measure it (see :func:`run_physics_many`)."""
@@ -458,9 +476,10 @@ def run_physics_many(
     seconds: float = 10.0,
     friction: float | None = None,
     *,
-    settle_s: float = 0.5,
+    settle_s: float = SETTLE_S,
     dt: float = 0.01,
     threads: int = 2,
+    progress: Callable[[str], None] | None = None,
 ) -> list[PhysicsResult]:
     """Walk the robot once per trajectory kind (in parallel on ``threads`` threads) and measure each walk.
 
@@ -476,6 +495,9 @@ def run_physics_many(
     slid while in contact, ``net_slip_mm`` the length of its net horizontal slide.
     Only stances wholly inside the walk count.  Sliding in contact outside the
     commanded stance (a swing foot scuffing the floor) is ``scuff_mm_per_cycle``.
+
+    ``progress`` (if given) is called with one line once the inputs are checked and
+    the simulation starts.
     """
     mu = _friction(robot, friction)
     steps_per_tick = _steps_per_tick(robot)
@@ -484,6 +506,10 @@ def run_physics_many(
         return []
     model = build_model(robot, mu)
     lay = sensor_layout(robot, model)
+    if progress is not None:
+        progress(f"walking {', '.join(kinds)} for {plans[0].seconds:g} s each in MuJoCo "
+                 f"({len(plans)} x {plans[0].seconds + plans[0].settle_ticks * robot.controller.servo_period_s:g} "
+                 f"simulated s on up to {max(1, min(threads, len(plans)))} threads) ...")
     q0 = np.stack([initial_qpos(robot, model, p.commands[0]) for p in plans])
     controls = np.stack([actuator_controls(robot, p.commands, p.velocities) for p in plans])
     sd = simulate(model, q0, controls, steps_per_tick, threads)
@@ -503,7 +529,7 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
     bx = (walk[:, lay.body_pos] - x0) / MM
     bz = walk[:, lay.body_pos + 2] / MM
     roll, pitch = roll_pitch_deg(walk[:, lay.body_quat:lay.body_quat + 4])
-    fell = (bz < FELL_HEIGHT_FRACTION * robot.leg.h1) | (np.abs(roll) > FELL_TILT_DEG) | (np.abs(pitch) > FELL_TILT_DEG)
+    fell = (bz < fell_height_mm(robot)) | (np.abs(roll) > FELL_TILT_DEG) | (np.abs(pitch) > FELL_TILT_DEG)
 
     walk_cmd = np.repeat(plan.commands[plan.settle_ticks:], steps_per_tick, axis=0)
     tracking = float(np.degrees(np.abs(walk[:, list(lay.joint_q)] - walk_cmd).max()))
@@ -555,5 +581,101 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
         steps=tuple(steps),
         time_s=np.concatenate([[0.0], t[every - 1::every]]),
         displacement_series_mm=np.concatenate([[0.0], bx[every - 1::every]]),
-        assumptions=assumptions(robot, mu),
+        assumptions=assumptions(robot, mu, plan.settle_ticks * robot.controller.servo_period_s),
     )
+
+
+# ----------------------------------------------------------------------------- reporting
+
+#: Rows of :func:`format_table`: (PhysicsResult field, label).
+TABLE_ROWS: tuple[tuple[str, str], ...] = (
+    ("displacement_mm", "displacement, mm"),
+    ("predicted_no_slip_mm", "no-slip S/(duty*T)*t, mm"),
+    ("paper_mm", "paper 50 mm/s * t, mm"),
+    ("mean_slip_mm_per_step", "slip per step (path), mm"),
+    ("mean_net_slip_mm_per_step", "slip per step (net), mm"),
+    ("scuff_mm_per_cycle", "swing scuff per foot-cycle, mm"),
+    ("body_height_range_mm", "body height range, mm"),
+    ("pitch_range_deg", "pitch range, deg"),
+    ("roll_range_deg", "roll range, deg"),
+    ("max_tracking_error_deg", "max joint tracking error, deg"),
+    ("fell", "fell"),
+)
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return f"{value:.1f}" if math.isfinite(value) else "-"
+
+
+def format_table(results: list[PhysicsResult], params: TrajectoryParams | None = None) -> str:
+    """The figures of each walk as a text table (one column per trajectory), then the assumptions in force."""
+    if not results:
+        return ""
+    first = results[0]
+    head = f"MuJoCo walk: {first.gait}, {first.seconds:g} s, friction {first.friction:g}"
+    if params is not None:
+        head += f", S={params.step:g} mm, H={params.lift:g} mm, T={params.period:g} s, duty {params.duty:g}"
+    width = max(len(label) for _, label in TABLE_ROWS)
+    lines = [head, " " * width + "".join(f"{r.trajectory:>11}" for r in results)]
+    for key, label in TABLE_ROWS:
+        lines.append(f"{label:<{width}}" + "".join(f"{_cell(getattr(r, key)):>11}" for r in results))
+    lines += ["", "assumptions in force (not in the paper):"]
+    lines += [f"  {k} = {v}" for k, v in first.assumptions]
+    return "\n".join(lines) + "\n"
+
+
+def results_json(results: list[PhysicsResult]) -> str:
+    """JSON list of :meth:`PhysicsResult.to_dict` objects (no time series), sorted keys."""
+    import json
+
+    return json.dumps([r.to_dict() for r in results], indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def physics_figure(results: list[PhysicsResult]) -> Any:
+    """Body displacement against time for every walk with the no-slip and paper lines (the paper's
+    Figs. 25-26), and slip per step below it.  A :class:`matplotlib.figure.Figure` (Agg, no pyplot)."""
+    from . import plots  # noqa: F401  (selects the Agg backend before matplotlib.figure is used)
+    from matplotlib.figure import Figure
+
+    colors = {"quintic": "#1f77b4", "cycloid": "#ff7f0e", "cubic": "#2ca02c"}
+    fig = Figure(figsize=(8.0, 7.0))
+    top, bottom = fig.subplots(2, 1, gridspec_kw={"height_ratios": [3, 2]})
+    if results:
+        r0 = results[0]
+        t = np.array([0.0, r0.seconds])
+        top.plot(t, t * r0.predicted_no_slip_mm / r0.seconds, "k--", lw=1, label="no slip S/(duty*T)*t")
+        top.plot(t, t * 50.0, "k:", lw=1.2, label="paper 50 mm/s")
+        fig.suptitle(f"MuJoCo walk: {r0.gait}, friction {r0.friction:g}")
+    for r in results:
+        c = colors.get(r.trajectory)
+        top.plot(r.time_s, r.displacement_series_mm, color=c, label=f"{r.trajectory} ({r.displacement_mm:.0f} mm)")
+        if r.steps:
+            starts = np.array([s.start_s for s in r.steps])
+            slips = np.array([s.slip_mm for s in r.steps])
+            bottom.plot(starts, slips, "o", ms=3, color=c, alpha=0.6)
+            u = np.unique(starts)
+            bottom.plot(u, [slips[starts == s].mean() for s in u], "-", color=c,
+                        label=f"{r.trajectory} (mean {r.mean_slip_mm_per_step:.1f} mm)")
+    top.set_xlabel("time, s")
+    top.set_ylabel("body displacement, mm")
+    top.legend(loc="upper left")
+    top.grid(True, alpha=0.35)
+    bottom.set_xlabel("start of stance, s")
+    bottom.set_ylabel("slip per step, mm")
+    bottom.legend(loc="upper right")
+    bottom.grid(True, alpha=0.35)
+    fig.tight_layout()
+    return fig
+
+
+def save_physics_figure(results: list[PhysicsResult], path: Any) -> None:
+    """Render :func:`physics_figure` and write it atomically (``.png`` or ``.svg`` by suffix)."""
+    from pathlib import Path
+
+    from . import plots
+    from .fileio import atomic_write
+
+    fmt = plots.format_for(path)
+    atomic_write(Path(path), plots.figure_bytes(physics_figure(results), fmt))

@@ -312,6 +312,7 @@ class SimulatedController:
         if t.state != _DEAD:
             raise BasicError("<online>", 1, 1, "command not allowed online (it would block)")
         self._trace_cache = None
+        self._recheck = True
         return "\n".join(self._online_out)
 
     def set_input(self, n: int, state: int) -> None:
@@ -319,6 +320,7 @@ class SimulatedController:
         if not 0 <= n < self.n_inputs:
             raise ValueError(f"input {n} out of range 0..{self.n_inputs - 1}")
         self.inputs[n] = 1 if state else 0
+        self._recheck = True
 
     def schedule_inputs(self, inputs: list[tuple[float, int, int]]) -> None:
         """Schedule ``(time_s, input_no, state)`` input changes (absolute simulated time)."""
@@ -365,6 +367,8 @@ class SimulatedController:
         ax = self.axes
         self.tick = 0
         self._ran_tick = -1
+        self._recheck = False
+        self._execs = 0
         self._version = 0
         self._trace_cache: tuple | None = None
         self.console: list[str] = []
@@ -496,7 +500,10 @@ class SimulatedController:
         def _tabx(i: int) -> float:
             raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
 
-        env.update(_T=table.item, _TN=tsize, _tabx=_tabx, _tab=_tab, _in=_in, _op=_op, _mreg=_mreg, _mlong=_mlong, _par=_par, _dpos=_dpos,
+        def _inx(i: int) -> float:
+            raise R(f"IN({i}) out of range 0..{nin - 1}")
+
+        env.update(_INP=memoryview(inputs), _NIN=nin, _inx=_inx, _TM=memoryview(table), _TN=tsize, _tabx=_tabx, _tab=_tab, _in=_in, _op=_op, _mreg=_mreg, _mlong=_mlong, _par=_par, _dpos=_dpos,
                    _idle=_idle, _ag=_ag, G=self._G)
         return env
 
@@ -764,6 +771,7 @@ class SimulatedController:
                 t.state = _UNTIL
                 t.cond = f
                 t.cond_dep = dep
+                t.wake = -1
                 return _STOP
             return o_wuntil
 
@@ -987,7 +995,6 @@ class SimulatedController:
         q.count[axes] = q.count.get(axes, 0) + 1
         if q.active is None:
             self._start_next(q, self.tick)
-        self._version += 1
 
     def _axes_free(self, axes: tuple[int, ...], q: _Queue) -> bool:
         own = self._owner
@@ -1103,7 +1110,6 @@ class SimulatedController:
             if self._blocked_qs:
                 for bq in list(self._blocked_qs):
                     self._start_next(bq, e)
-        self._version += 1
 
     def _seg_pos(self, seg: list, j: int) -> list[float]:
         """Positions of the axes of active segment ``seg`` after ``j`` ticks (0 <= j <= n)."""
@@ -1126,7 +1132,7 @@ class SimulatedController:
         seg = q.active
         j = self.tick - seg[1]
         if j <= 0:
-            return self._pos[a]
+            return seg[4][seg[3].index(a)]
         return self._seg_pos(seg, j)[seg[3].index(a)]
 
     def _cut(self, q: _Queue) -> None:
@@ -1237,6 +1243,7 @@ class SimulatedController:
 
     def _exec(self, t: _Task, budget: int, online: bool = False) -> None:
         """Run task ``t`` until it blocks, ends or used ``budget`` statements."""
+        self._execs += 1
         pc = t.pc
         try:
             while budget > 0:
@@ -1288,6 +1295,7 @@ class SimulatedController:
                 self._end_task(t)
                 raise err from None
             if not ok:
+                t.wake = self._execs  # known false until another statement runs
                 return False
             t.cond = None
         elif st == _LOADED:
@@ -1296,12 +1304,14 @@ class SimulatedController:
         t.state = _READY
         return True
 
-    def _run_tasks(self) -> None:
+    def _run_tasks(self, blocked_only: bool = False) -> None:
         budget = self.statements_per_tick
         for t in self._order:
-            if t.state == _DEAD:
-                continue
-            if t.state != _READY and not self._wake_ready(t):
+            st = t.state
+            if st != _READY:
+                if st == _DEAD or not self._wake_ready(t):
+                    continue
+            elif blocked_only:
                 continue
             self._exec(t, budget)
 
@@ -1344,6 +1354,8 @@ class SimulatedController:
             elif st == _UNTIL:
                 if t.cond_dep >= 2:
                     return tick + 1
+                if t.wake == self._execs and t.cond_dep == 0:
+                    continue  # evaluated false at this boundary and nothing ran since
                 try:
                     ok = t.cond(t, t.L)
                 except Exception:
@@ -1352,8 +1364,12 @@ class SimulatedController:
                     return tick + 1
                 if t.cond_dep == 1:
                     need_motion = True
-        if need_motion and self._busy:
-            e = min(q.active[2] for q in self._busy)
+        busy = self._busy
+        if need_motion and busy:
+            e = busy[0].active[2]
+            for q in busy:
+                if q.active[2] < e:
+                    e = q.active[2]
             if ev is None or e < ev:
                 ev = e
         if ev is not None and ev <= tick:
@@ -1362,8 +1378,20 @@ class SimulatedController:
 
     def _advance_to(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
         while True:
+            if self._recheck and self._ran_tick == self.tick:
+                # an external change (set_input, online command) at a boundary the tasks already ran:
+                # let blocked tasks re-check their conditions at this same boundary
+                self._recheck = False
+                if self._order:
+                    try:
+                        self._run_tasks(blocked_only=True)
+                    except _Halt:
+                        self._trace_cache = None
+                        if run_mode:
+                            return "halted"
             if self._ran_tick != self.tick:
                 self._ran_tick = self.tick
+                self._recheck = False
                 if self._in_idx < len(self._in_events):
                     self._apply_inputs()
                 if self._order:
@@ -1416,14 +1444,29 @@ class SimulatedController:
                 continue
             P0 = np.asarray(log[3], dtype=np.float64)
             P1 = np.asarray(log[4], dtype=np.float64)
-            idx = np.repeat(np.arange(len(S)), Le)
-            j = np.arange(tot, dtype=np.int64) - np.repeat(np.cumsum(Le) - Le, Le) + 1
-            f = (j / Nn[idx])[:, None]
-            vals = P0[idx] * (1 - f) + P1[idx] * f
-            r = S[idx] + j
-            cols = np.asarray(axes, dtype=np.int64)
-            arr[r[:, None], cols[None, :]] = vals
-            mask[r[:, None], cols[None, :]] = True
+            n0 = int(Nn[0])
+            if bool((Le == n0).all()) and bool((Nn == n0).all()):
+                # common case: whole segments of one length; broadcast instead of gathering
+                jj = np.arange(1, n0 + 1, dtype=np.int64)
+                f3 = (jj / n0)[None, :, None]
+                vals = (P0[:, None, :] * (1 - f3) + P1[:, None, :] * f3).reshape(-1, len(axes))
+                r = (S[:, None] + jj[None, :]).ravel()
+            else:
+                idx = np.repeat(np.arange(len(S)), Le)
+                j = np.arange(tot, dtype=np.int64) - np.repeat(np.cumsum(Le) - Le, Le) + 1
+                f = (j / Nn[idx])[:, None]
+                vals = P0[idx] * (1 - f) + P1[idx] * f
+                r = S[idx] + j
+            contiguous = len(S) == 1 or bool((S[1:] == S[:-1] + Le[:-1]).all())
+            rsel: Any = slice(int(r[0]), int(r[-1]) + 1) if contiguous else r
+            if len(axes) == nax and axes == tuple(range(nax)):
+                arr[rsel] = vals
+                mask[rsel] = True
+            else:
+                cols = np.asarray(axes, dtype=np.int64)
+                rr = np.arange(rsel.start, rsel.stop) if contiguous else r
+                arr[rr[:, None], cols[None, :]] = vals
+                mask[rr[:, None], cols[None, :]] = True
         for rec in self._trap_log:
             s, n, Lc, axes, p0, p1, prof = rec
             Le = max(0, min(Lc, last - s))
@@ -1435,9 +1478,14 @@ class SimulatedController:
             cols = np.asarray(axes, dtype=np.int64)
             arr[(s + j)[:, None], cols[None, :]] = vals
             mask[(s + j)[:, None], cols[None, :]] = True
-        idx = np.where(mask, np.arange(rows, dtype=np.int64)[:, None], 0)
-        np.maximum.accumulate(idx, axis=0, out=idx)
-        dpos = np.take_along_axis(arr, idx, axis=0)
+        if mask.all():
+            dpos = arr
+        else:
+            # forward fill: every unset cell holds the last set value of its axis
+            idx = np.where(mask, np.arange(0, rows * nax, nax, dtype=np.int64)[:, None], 0)
+            np.maximum.accumulate(idx, axis=0, out=idx)
+            idx += np.arange(nax, dtype=np.int64)[None, :]
+            dpos = arr.ravel()[idx]
         return Trace(
             ticks=np.arange(rows, dtype=np.int64),
             dpos=dpos,

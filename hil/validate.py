@@ -46,8 +46,10 @@ The checks, in report order (``-`` marks the ones that need no table):
 ``phase``
     Legs keep the gait's phase relation: the decoded foot of leg i at row r
     equals that of leg j at row ``r + (φj - φi)·rows_per_cycle`` (mod the cycle),
-    compared at segment ends, where only quantisation separates them; bound:
-    the sum of the two legs' quantisation bounds (see ``foot_path``).
+    compared at segment ends, where only quantisation separates them (mirrored
+    legs round different angles); bound: the sum of the two legs' quantisation
+    bounds, ``1.05 · max(|J_h|·0.5/k_h + |J_k|·0.5/k_k)`` each (about 0.033 mm
+    per leg for the paper's robot).
 ``loop_seam``
     No velocity step at the loop seam (last segment of a cycle to the first of the
     next) beyond the largest step inside the cycle: ``seam ≤ seam_factor · max_inside
@@ -65,11 +67,16 @@ The checks, in report order (``-`` marks the ones that need no table):
     The replayed motor positions at every tick of the table, mapped back through
     ``pulses_to_angles`` → ``linkage_inverse`` → ``fk``, retrace the planned foot
     path (the trajectory sampled at the same times, with the gait's offsets)
-    within a bound derived per leg: for each motor ``e = dt²/8·max|θ̈|`` (chord of the
-    linear interpolation between rows) ``+ 0.5 pulse / pulses_per_radian``
-    (quantisation of the row ends), propagated to the foot by the largest column
-    norm of the motor-to-foot Jacobian over the cycle, times 1.05 for second-order
-    terms, plus :attr:`Tolerances.foot_extra_mm`.
+    within a bound derived per leg and tick: for each motor
+    ``e = dt²/8 · max|θ̈| over the segment`` (the chord error of linear
+    interpolation between two rows, θ̈ from the planned crank angle at servo-tick
+    resolution) ``+ 0.5 pulse / pulses_per_radian`` (quantisation of the row
+    ends; a linear blend of two rounded ends is off by at most the same), mapped
+    to the foot by the column norms of the motor-to-foot Jacobian at the planned
+    point (``|Δfoot| ≤ |J_h|·e_h + |J_k|·e_k``), times 1.05 for second-order
+    terms, plus :attr:`Tolerances.foot_extra_mm` (1 µm of float noise).  For the
+    paper's quintic at dt = 10 ms the bound peaks near 0.6 mm (fast swing), the
+    replay's worst error is 0.13 mm and its worst error/bound ratio about 0.7.
 ``float_range`` -
     No position in the table or the trace reaches 2**24 pulses (the TABLE's
     32-bit floats hold integers exactly only below that).
@@ -178,7 +185,8 @@ class Check:
         """JSON-ready dict (numbers as plain floats/ints, absent values as null)."""
         return {
             "name": self.name, "passed": bool(self.passed), "detail": self.detail,
-            "axis": self.axis, "motor": self.motor, "tick": self.tick,
+            "axis": None if self.axis is None else int(self.axis), "motor": self.motor,
+            "tick": None if self.tick is None else int(self.tick),
             "expected": _json_num(self.expected), "actual": _json_num(self.actual),
         }
 
@@ -260,10 +268,15 @@ def locate_table(q: np.ndarray, table: "PulseTable", tol: float = 1e-6) -> Locat
     The program reaches row 0 with trapezoidal moves (rest, then the first row)
     and may dwell there; the first ``MOVE_PTABS`` starts at ``t0``.  Every tick τ
     whose positions equal row r exactly (all columns) votes for ``t0 = τ - r·dt_ticks``.
-    Among the candidates with at least half the top vote, one that holds row 0
-    itself wins, then one after which the trace moves (the last tick of the dwell,
-    not a tick inside it), then the most votes, then the earliest (the first
-    cycle, not a later one).
+    Among the candidates with at least half the top vote, the earliest of those
+    with the longest run of rows 1, 2, 3, ... found at their ticks wins (the
+    start of the table explains its beginning, whatever was tampered later; row 0
+    is left out so that a tampered row 0 does not hide the start; a run of one
+    row counts as none, it may be a coincidence of a changed tick count; the
+    earliest is the first cycle, not a later one).  When no candidate has such a
+    run, one that holds row 0 itself wins, then one after which the trace moves
+    (the last tick of a dwell, not a tick inside it), then the most votes, then
+    the earliest.
     Voting over all rows makes the search robust to a tampered row, even row 0,
     and to a changed tick count (then only row 0's dwell agrees, and its last tick wins).
     """
@@ -280,21 +293,32 @@ def locate_table(q: np.ndarray, table: "PulseTable", tol: float = 1e-6) -> Locat
         lookup.setdefault(pos[r].tobytes(), []).append(r)
     keys = np.ascontiguousarray(rq[idx].astype(np.int64))
     votes: Counter[int] = Counter()
-    at_row0: set[int] = set()
+    matched: dict[int, set[int]] = {}
     for tau, row in zip(idx.tolist(), keys):
         for r in lookup.get(row.tobytes(), ()):
             c = tau - r * dt
             if c >= 0:
                 votes[c] += 1
-                if r == 0:
-                    at_row0.add(c)
+                matched.setdefault(c, set()).add(r)
     if not votes:
         return Location(None, 0, "no tick of the trace equals any row of the table")
     moving = np.zeros(n, dtype=bool)
     moving[:-1] = np.any(np.abs(np.diff(q, axis=0)) > tol, axis=1)
     top = max(votes.values())
-    contenders = [(c, v) for c, v in votes.items() if 2 * v >= top]
-    best = max(contenders, key=lambda kv: (kv[0] in at_row0, bool(moving[kv[0]]), kv[1], -kv[0]))
+
+    def prefix(c: int) -> int:
+        rs, k = matched[c], 1
+        while k in rs:
+            k += 1
+        return k - 1 if k > 2 else 0  # one row alone may be a coincidence of the tick grid
+
+    contenders = [(c, v, prefix(c)) for c, v in votes.items() if 2 * v >= top]
+    longest = max(p for _, _, p in contenders)
+    if longest > 0:
+        best = min((c, v) for c, v, p in contenders if p == longest)
+    else:
+        best = max(((c, v) for c, v, _ in contenders),
+                   key=lambda kv: (0 in matched[kv[0]], bool(moving[kv[0]]), kv[1], -kv[0]))
     return Location(best[0], best[1], f"{best[1]} of {rows} rows found at their ticks")
 
 
@@ -363,6 +387,7 @@ def validate(
     planned: Plan | None = None,
     cycles: int | None = None,
     resident: bool = False,
+    estop_expected: bool = False,
     tolerances: Tolerances = Tolerances(),
 ) -> Report:
     """Check a replayed ``trace`` against ``table`` (or alone, when it is None) and the ``robot``.
@@ -371,7 +396,10 @@ def validate(
     ``phase`` and ``foot_path``).  ``cycles``: cycles the program plays
     (0 = endless, until the stop input; None = count them in the trace).
     ``resident``: the program waits for more work after playing (the Modbus
-    player), so running into the time limit is expected.  Raises
+    player), so running into the time limit is expected.  ``estop_expected``:
+    an emergency stop was scripted; the table checks then cover the ticks up
+    to the RAPIDSTOP (``trace.estop_tick``) and ``completed`` asks that it
+    happened.  Raises
     :class:`ParameterError` when trace and table do not fit together (axes,
     servo period).
     """
@@ -384,6 +412,7 @@ def validate(
     skipped: list[tuple[str, str]] = []
     t0: int | None = None
     n_cycles: int | None = None
+    stop = getattr(trace, "estop_tick", None) if estop_expected else None
 
     checks["pulse_rate"] = _check_pulse_rate(ctx)
     checks["soft_limits"] = _check_soft_limits(ctx)
@@ -413,10 +442,19 @@ def validate(
             checks["completed"] = _check_completed_plain(trace, cycles, resident)
         else:
             n_cycles = _count_cycles(q, table, t0, cycles, tolerances.position_pulses)
-            checks["segment_ends"] = _check_segment_ends(ctx, q, table, axes, t0, n_cycles, loc)
-            checks["closure"] = _check_closure(ctx, q, table, axes, t0, n_cycles)
+            checks["segment_ends"] = _check_segment_ends(ctx, q, table, axes, t0, n_cycles, loc, stop)
+            closure = _check_closure(ctx, q, table, axes, t0, n_cycles, stop)
+            if closure is None:
+                skipped.append(("closure", f"no cycle ended before the emergency stop at tick {stop}"))
+            else:
+                checks["closure"] = closure
             checks["accel"] = _check_accel_table(ctx, q, table, axes, t0, n_cycles)
-            checks["loop_seam"] = _check_loop_seam(ctx, q, table, axes, t0, n_cycles)
+            seam = _check_loop_seam(ctx, q, table, axes, t0, n_cycles)
+            if seam is None:
+                skipped.append(("loop_seam", f"{table.rows - 1} segments per cycle: no boundary inside the "
+                                             f"cycle to compare the seam with"))
+            else:
+                checks["loop_seam"] = seam
             legs = _table_legs(robot, table.axes)
             if planned is None:
                 skipped.append(("phase", "no planned gait given"))
@@ -429,10 +467,16 @@ def validate(
                 if len(legs) < 2:
                     skipped.append(("phase", f"one leg only ({legs[0].name}): no phase relation to check"))
                 else:
-                    checks["phase"] = _check_phase(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds)
+                    phase = _check_phase(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds, stop)
+                    if phase is None:
+                        skipped.append(("phase", f"no full cycle before the emergency stop at tick {stop}"))
+                    else:
+                        checks["phase"] = phase
                 checks["foot_path"] = _check_foot_path(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds)
             checks["completed"] = _check_completed_table(trace, q, table, t0, cycles, n_cycles, resident,
                                                          tolerances.position_pulses)
+    if estop_expected:
+        checks["completed"] = _check_completed_estop(trace)
     ordered = [checks[name] for name in CHECK_NAMES if name in checks]
     return Report(all(c.passed for c in ordered), ordered, skipped, t0, n_cycles)
 
@@ -445,15 +489,13 @@ def _row_text(table: "PulseTable", r: int) -> str:
 
 
 def _count_cycles(q: np.ndarray, table: "PulseTable", t0: int, cycles: int | None, tol: float) -> int:
-    """Cycles to check: as given; for 0 (endless) the full cycles in the trace; for None the cycles the
-    trace follows (at least half of each cycle's segment ends match, consecutively), at least 1."""
+    """Cycles to check: as given; for 0 (endless, until the stop input) and None (unknown) the full
+    cycles the trace follows (at least half of each cycle's segment ends match, consecutively), at least 1."""
     n = q.shape[0]
     cyc = table.cycle_ticks
     full = max(0, (n - 1 - t0) // cyc)
     if cycles is not None and cycles > 0:
         return int(cycles)
-    if cycles == 0:
-        return int(full)
     k = np.arange(1, table.rows)
     c = 0
     while c < full:
@@ -476,9 +518,12 @@ def _segment_end_ticks(table: "PulseTable", t0: int, n_cycles: int) -> tuple[np.
             np.concatenate([[0], kk.ravel()]))
 
 
-def _check_segment_ends(ctx: _Ctx, q, table, axes, t0, n_cycles, loc: Location) -> Check:
+def _check_segment_ends(ctx: _Ctx, q, table, axes, t0, n_cycles, loc: Location, stop: int | None = None) -> Check:
     n = q.shape[0]
     ticks, cyc, rows = _segment_end_ticks(table, t0, n_cycles)
+    if stop is not None:  # a scripted emergency stop: only the segment ends before it
+        keep = ticks <= stop
+        ticks, cyc, rows = ticks[keep], cyc[keep], rows[keep]
     total = ticks.size
     if total == 1:
         return Check("segment_ends", False, f"table starts at tick {t0}, but no cycle is played (cycles=0 and "
@@ -506,6 +551,9 @@ def _check_segment_ends(ctx: _Ctx, q, table, axes, t0, n_cycles, loc: Location) 
                   f"{reached}; {where}")
         return Check("segment_ends", False, detail, axis, tick, float(exp[i, col]), float(act[i, col]),
                      m.name if m else None)
+    if stop is not None:
+        return Check("segment_ends", True, f"row 0 and all {total - 1} segment ends before the emergency stop at "
+                     f"tick {stop} equal the table exactly; {where}")
     if first_missing is not None:
         tick = int(ticks[first_missing])
         r, c = int(rows[first_missing]), int(cyc[first_missing])
@@ -530,7 +578,7 @@ def _reached_at(q: np.ndarray, table: "PulseTable", r: int, tick: int, tol: floa
            f"segments last {table.dt_ticks} ticks in the table)"
 
 
-def _check_closure(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
+def _check_closure(ctx: _Ctx, q, table, axes, t0, n_cycles, stop: int | None = None) -> Check | None:
     p0 = table.positions[0]
     last = table.positions[-1]
     if (last != p0).any():
@@ -544,6 +592,10 @@ def _check_closure(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
     n = q.shape[0]
     ticks = t0 + np.arange(1, n_cycles + 1) * table.cycle_ticks
     ticks = ticks[ticks < n]
+    if stop is not None:
+        ticks = ticks[ticks <= stop]
+        if ticks.size == 0:
+            return None
     if ticks.size == 0:
         return Check("closure", False, f"no cycle ends inside the trace (table starts at tick {t0}, "
                      f"cycle {table.cycle_ticks} ticks, trace ends at tick {n - 1})", tick=int(n - 1))
@@ -634,13 +686,13 @@ def _check_accel_table(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
     return Check("accel", True, "; ".join(parts) if parts else "no motion to measure")
 
 
-def _check_loop_seam(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
+def _check_loop_seam(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check | None:
     h = table.dt_ticks * ctx.servo
     R = table.rows
     n = q.shape[0]
     seg = R - 1
     if seg < 3:
-        return Check("loop_seam", True, f"only {seg} segments per cycle: every boundary is a seam")
+        return None
     tol = ctx.tol
     cycle_ends = t0 + np.arange(n_cycles * seg + 1) * table.dt_ticks
     replay = n_cycles >= 2 and cycle_ends[-1] < n
@@ -657,7 +709,7 @@ def _check_loop_seam(ctx: _Ctx, q, table, axes, t0, n_cycles) -> Check:
         inside = np.abs(np.diff(v, axis=0)).max(axis=0)
         seam = np.abs(v[0] - v[-1])
         seam_ticks = np.full(q.shape[1], t0 + table.cycle_ticks)
-        src = "the table's own seam (one cycle played)"
+        src = "the table's own seam (not replayed)"
     allowed = tol.seam_factor * inside + tol.seam_quant_pulses / h
     ratio = seam / allowed
     col = int(np.argmax(ratio))
@@ -720,12 +772,15 @@ def _leg_bounds(ctx: _Ctx, table: "PulseTable", plan: Plan, legs: list[Leg]) -> 
     return out
 
 
-def _check_phase(ctx: _Ctx, q, table, axes, t0, n_cycles, plan: Plan, legs, bounds) -> Check:
-    n = q.shape[0]
+def _check_phase(ctx: _Ctx, q, table, axes, t0, n_cycles, plan: Plan, legs, bounds,
+                 stop: int | None = None) -> Check | None:
+    n = q.shape[0] if stop is None else min(q.shape[0], stop + 1)
     seg = table.rows - 1
     ticks = (t0 + np.arange(n_cycles)[:, None] * table.cycle_ticks + np.arange(seg)[None, :] * table.dt_ticks)
     full = ticks[(ticks < n).all(axis=1)]
     if full.size == 0:
+        if stop is not None:
+            return None
         return Check("phase", False, "no full cycle in the trace to compare legs on", tick=int(n - 1))
     feet: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     try:
@@ -811,37 +866,67 @@ def _check_foot_path(ctx: _Ctx, q, table, axes, t0, n_cycles, plan: Plan, legs, 
                  f"error {e:.3g} mm <= {how}")
 
 
+def _ended(trace, n: int) -> str:
+    """How a trace that did not time out ended, for the message."""
+    when = f"tick {n - 1} ({(n - 1) * trace.servo_period:.3f} s)"
+    if getattr(trace, "stop_reason", None) == "waiting":
+        return f"every task was waiting for an external input at {when}, no axis moving"
+    return f"the program ended at {when}"
+
+
+def _estop(trace) -> Check | None:
+    tick = getattr(trace, "estop_tick", None)
+    if tick is None:
+        return None
+    return Check("completed", False, f"RAPIDSTOP ran at tick {tick} ({tick * trace.servo_period:.3f} s; emergency "
+                 f"stop): the program did not complete", tick=int(tick))
+
+
 def _check_completed_table(trace, q, table, t0, cycles, n_cycles, resident, tol) -> Check:
     n = q.shape[0]
     endless = cycles == 0
+    stopped = _estop(trace)
+    if stopped is not None:
+        return stopped
     if not trace.timed_out:
-        return Check("completed", True, f"the program ended at tick {n - 1} ({(n - 1) * trace.servo_period:.3f} s)")
+        return Check("completed", True, _ended(trace, n))
     played = max(0, (n - 1 - t0) // table.cycle_ticks)
     still = n >= 2 and bool(np.all(np.abs(q[-1] - q[-2]) <= tol))
     limit = f"{(n - 1) * trace.servo_period:.3f} s"
-    if resident:
-        need = n_cycles if cycles else 1
-        if played >= need and still:
-            return Check("completed", True, f"resident program: played {need} cycle(s), then waited for its next "
-                         f"job until the time limit ({limit}), axes at rest")
-        return Check("completed", False, f"resident program stopped by the time limit ({limit}) "
-                     f"{'while moving' if not still else f'after {played} of {need} cycle(s)'}: raise --seconds",
-                     tick=int(n - 1))
     if endless:
         if played >= 1:
             return Check("completed", True, f"endless program (cycles=0): {played} full cycle(s) replayed before "
                          f"the time limit ({limit})")
         return Check("completed", False, f"endless program (cycles=0) stopped by the time limit ({limit}) before "
                      f"one full cycle", tick=int(n - 1))
+    if resident:
+        need = n_cycles
+        if played >= need and still:
+            return Check("completed", True, f"resident program: played {need} cycle(s), then waited for its next "
+                         f"job until the time limit ({limit}), axes at rest")
+        return Check("completed", False, f"resident program stopped by the time limit ({limit}) "
+                     f"{'while moving' if not still else f'after {played} of {need} cycle(s)'}: raise --seconds",
+                     tick=int(n - 1))
     return Check("completed", False, f"the program did not end: stopped by the time limit ({limit}) after "
                  f"{played} of {n_cycles} cycle(s); raise --seconds or check for an endless loop", tick=int(n - 1))
+
+
+def _check_completed_estop(trace) -> Check:
+    tick = getattr(trace, "estop_tick", None)
+    if tick is None:
+        return Check("completed", False, "an emergency stop was scripted, but no RAPIDSTOP ran")
+    return Check("completed", True, f"stopped by the scripted emergency stop: RAPIDSTOP at tick {tick} "
+                 f"({tick * trace.servo_period:.3f} s)", tick=int(tick))
 
 
 def _check_completed_plain(trace, cycles, resident) -> Check:
     n = len(trace.ticks)
     limit = f"{(n - 1) * trace.servo_period:.3f} s"
+    stopped = _estop(trace)
+    if stopped is not None:
+        return stopped
     if not trace.timed_out:
-        return Check("completed", True, f"the program ended at tick {n - 1} ({limit})")
+        return Check("completed", True, _ended(trace, n))
     if resident or cycles == 0:
         return Check("completed", True, f"{'resident' if resident else 'endless'} program ran until the time "
                      f"limit ({limit}), as expected")

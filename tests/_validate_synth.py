@@ -6,40 +6,18 @@ Not a test module (no ``test_`` prefix): helpers imported by tests/test_validate
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-try:  # the real Trace once hil/controller.py exists
-    from hil.controller import Trace as _RealTrace
-except ImportError:  # pragma: no cover - only while the colleague's module is missing
-    _RealTrace = None
+from hil.controller import Trace
 
 
-@dataclass
-class FakeTrace:
-    """The fields of hil.controller.Trace the validator reads."""
-
-    ticks: np.ndarray
-    dpos: np.ndarray
-    units: np.ndarray
-    servo_period: float
-    timed_out: bool = False
-    console: list = field(default_factory=list)
-
-    def pulses(self) -> np.ndarray:
-        return self.dpos * self.units
-
-
-def make_trace(dpos: np.ndarray, servo_period: float = 0.001, timed_out: bool = False):
-    """A Trace (the real class when available) from positions in pulses (UNITS = 1)."""
+def make_trace(dpos: np.ndarray, servo_period: float = 0.001, timed_out: bool = False, **extra) -> Trace:
+    """A controller Trace from positions in pulses (UNITS = 1), one row per servo tick."""
     dpos = np.asarray(dpos, dtype=float)
     ticks = np.arange(dpos.shape[0], dtype=np.int64)
-    units = np.ones(dpos.shape[1])
-    if _RealTrace is not None:
-        return _RealTrace(ticks=ticks, dpos=dpos, units=units, servo_period=servo_period,
-                          timed_out=timed_out, console=[])
-    return FakeTrace(ticks, dpos, units, servo_period, timed_out)
+    return Trace(ticks=ticks, dpos=dpos, units=np.ones(dpos.shape[1]), servo_period=servo_period,
+                 timed_out=timed_out, console=[], stop_reason="timeout" if timed_out else "finished", **extra)
 
 
 def bang_bang(start: np.ndarray, end: np.ndarray, accel: float, servo: float) -> np.ndarray:

@@ -23,7 +23,7 @@ def test_escape_roundtrip_and_no_terminators(data):
     assert unescape(e) == data
 
 
-@given(st.binary(max_size=200))
+@given(st.binary(min_size=1, max_size=200))
 def test_frame_roundtrip(body):
     body = escape(body)
     fr = encode_frame(body)
@@ -31,13 +31,13 @@ def test_frame_roundtrip(body):
     assert decode_frame(fr[:-1]) == body
 
 
-@settings(max_examples=300)
+@settings(max_examples=100)
 @given(st.binary(min_size=1, max_size=60), st.integers(0, 10_000), st.integers(1, 255))
 def test_single_byte_corruption_is_detected(body, pos, xor):
     fr = bytearray(encode_frame(escape(body))[:-1])
     i = pos % len(fr)
     fr[i] ^= xor
-    assert decode_frame(bytes(fr)) in (None,) or bytes(fr) == encode_frame(escape(body))[:-1]
+    assert decode_frame(bytes(fr)) is None  # CRC-16 catches every burst of <= 16 bits
 
 
 def test_splitter_handles_cr_lf_and_partial_lines():

@@ -127,3 +127,15 @@ def test_paced_upload_stays_below_line_capacity():
     r = upload(prog, url, baud=115200, **FAST)
     frac = r.bytes / r.transfer_seconds / (115200 / 10)
     assert 0.75 < frac <= 1.0
+
+
+def test_plain_query_line_from_a_terminal_gets_a_plain_answer():
+    server = LinkServer()
+    with PtyServer(server).start() as pty:
+        port = serial.serial_for_url(pty.device, timeout=1)
+        try:
+            port.write(b"?*DPOS\r")  # what `screen` sends
+            line = port.readline()
+        finally:
+            port.close()
+    assert line == b"0 0 0 0 0 0 0 0\r\n"

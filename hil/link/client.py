@@ -234,11 +234,15 @@ class LinkClient:
         return nbytes * self.byte_time
 
     def request(self, kind: str, rest: bytes = b"", *, what: str = "request",
-                timeout: float | None = None, retries: int | None = None) -> bytes:
+                timeout: float | None = None, retries: int | None = None,
+                patience: float = 0.0) -> bytes:
         """Send a tagged request; return the text of its ``R`` reply.
 
-        Raises :class:`NoReplyError` after ``retries`` unanswered resends and
-        :class:`ControllerRefusedError` on an ``E`` reply.
+        The request is resent (same tag: the controller answers a repeat from its cache and
+        never executes it twice) every ``timeout`` s plus line time, at least ``retries`` times
+        and for at least ``patience`` s (for requests that take the controller a while, such
+        as a commit, which compiles the program). Raises :class:`NoReplyError` when nothing
+        answers and :class:`ControllerRefusedError` on an ``E`` reply.
         """
         self.open()
         tag = self._next_tag()
@@ -246,9 +250,12 @@ class LinkClient:
         frame = encode_frame(body)
         timeout = self.timeout if timeout is None else timeout
         retries = self.retries if retries is None else retries
-        for _attempt in range(retries + 1):
+        t_end = time.monotonic() + patience
+        attempt = 0
+        while attempt <= retries or time.monotonic() < t_end:
+            attempt += 1
             self._write(frame)
-            until = self._wire_free + self._line_time(_REPLY_BUDGET) + timeout
+            until = time.monotonic() + self._line_time(len(frame) + _REPLY_BUDGET) + timeout
             while time.monotonic() < until:
                 for fr in self._frames(until):
                     if fr.kind not in "RE":
@@ -272,12 +279,12 @@ class LinkClient:
                     raise ControllerRefusedError(
                         f"controller refused {what}: error {code} {name}: {message}", code)
         raise NoReplyError(
-            f"no reply from the controller at {self.url} to {what} after {retries + 1} tries "
+            f"no reply from the controller at {self.url} to {what} after {attempt} tries "
             f"({timeout:g} s each; check the port and the baud rate {self.baud})")
 
     def hello(self, retries: int | None = None) -> ControllerInfo:
         """Ping the controller; returns what it reports about itself."""
-        text = self.request("P", what="ping", retries=3 if retries is None else retries)
+        text = self.request("P", what="ping", retries=retries)
         f = text.decode("ascii", "replace").split()
         if len(f) < 5 or not f[0].startswith("ZGL"):
             raise LinkError(f"unexpected hello reply from {self.url}: {text!r}")
@@ -294,7 +301,8 @@ class LinkClient:
 
     def run(self) -> int:
         """Start the committed program; returns the tick it started at."""
-        return self.command("RUN", timeout=self.long_timeout).tick
+        r = self.request("X", b"RUN", what="RUN", patience=self.long_timeout)
+        return hexint(r.split(b" ")[0])
 
     def stop(self) -> int:
         """Stop the running program; returns the tick."""
@@ -316,9 +324,15 @@ class LinkClient:
     # ------------------------------------------------------------------ upload
     def upload(self, data: bytes, *, window: int = 16, progress: ProgressFn | None = None,
                max_segment: int = 480, min_segment: int = 16, stop_running: bool = True,
-               commit_timeout: float | None = None) -> UploadResult:
+               commit_timeout: float | None = None, pack_lines: bool = True) -> UploadResult:
         """Stage ``data`` on the controller and commit it (see module doc). Does not check the
-        program locally: :func:`upload` does."""
+        program locally: :func:`upload` does.
+
+        ``max_segment``: program bytes per frame at most; ``pack_lines``: put as many whole
+        program lines as fit into one frame (False: one program line per frame, the classic
+        line-by-line download, kept for the benchmark baseline).
+        """
+        self._pack = pack_lines
         if window < 1:
             raise ValueError("window must be >= 1")
         t0 = time.monotonic()
@@ -353,9 +367,9 @@ class LinkClient:
             if stop_running and self.hello().running:
                 self.stop()
             try:
-                committed = self.request("C", b"%s %s" % (uid.encode(), sha.encode()), what="commit",
-                                         timeout=self.long_timeout if commit_timeout is None else commit_timeout,
-                                         retries=min(self.retries, 3)).decode()
+                committed = self.request(
+                    "C", sha.encode(), what="commit",
+                    patience=self.long_timeout if commit_timeout is None else commit_timeout).decode()
             except ControllerRefusedError as exc:
                 if exc.code == ErrorCode.HASH_MISMATCH and attempts < 2:
                     continue  # staging was discarded: send everything again, once
@@ -363,7 +377,7 @@ class LinkClient:
                     raise ControllerResetError(
                         f"controller restarted before the commit; {self._kept(previous)}") from None
                 raise ControllerRefusedError(f"{exc}; {self._kept(previous)}", exc.code) from None
-            if committed != sha:
+            if committed != uid:
                 raise ControllerRefusedError(
                     f"controller committed {committed[:UID_LEN]} instead of {uid}", 0)
             if progress is not None:
@@ -382,7 +396,8 @@ class LinkClient:
 
     def _segment(self, data: bytes, off: int, size: int) -> _Seg:
         end = min(len(data), off + size)
-        nl = data.rfind(b"\n", off, end)  # as many whole program lines as fit, else part of one
+        # as many whole program lines as fit (or just the first one), else part of one
+        nl = data.rfind(b"\n", off, end) if getattr(self, "_pack", True) else data.find(b"\n", off, end)
         if nl >= 0:
             end = nl + 1
         chunk = data[off:end]
@@ -417,13 +432,15 @@ class LinkClient:
                 return
             batch = bytearray()
             now = time.monotonic()
-            free = max(self._wire_free, now)
+            ids = {id(s) for s in segs}
+            # bytes ahead on the line: frames in flight (sent, not ACKed), then this batch
+            ahead = sum(len(u.frame) for u in unacked.values() if u.tx < (1 << 62) and id(u) not in ids)
             for s in segs:
                 tx += 1
                 s.tx = tx
                 s.sent_at = now
-                free += len(s.frame) * self.byte_time
-                s.deadline = free + ack_time + self.timeout
+                ahead += len(s.frame)
+                s.deadline = now + ahead * self.byte_time + ack_time + self.timeout
                 batch += s.frame
             self._write(bytes(batch))
 
@@ -465,7 +482,8 @@ class LinkClient:
             transmit(batch)
             if not unacked:
                 break
-            deadline = min(s.deadline for s in unacked.values())
+            silence = 3 * self.timeout + self._line_time(2 * max_segment + 64)
+            deadline = min(min(s.deadline for s in unacked.values()), self.last_rx + silence)
             frames = self._frames(deadline)
             now = time.monotonic()
             for fr in frames:
@@ -504,7 +522,7 @@ class LinkClient:
             now = time.monotonic()
             for s in [s for s in unacked.values() if now >= s.deadline]:
                 lost(s)
-            if now - self.last_rx > 3 * self.timeout + self._line_time(2 * max_segment + 64):
+            if now - self.last_rx > silence:
                 raise NoReplyError(
                     f"no reply from the controller at {self.url} for {now - self.last_rx:.1f} s during "
                     f"the upload ({done_bytes()} of {n} bytes acknowledged): link cut?; "
@@ -529,12 +547,14 @@ class LinkClient:
 def upload(program_text: str | bytes, port_url: str, baud: int = 115200, window: int = 16,
            progress: ProgressFn | None = None, timeout: float = 0.5, retries: int = 16, *,
            run: bool = False, filename: str = "<program>", check: bool = True,
-           max_segment: int = 480) -> UploadResult:
+           max_segment: int = 480, long_timeout: float = 15.0) -> UploadResult:
     """Parse-check ``program_text`` locally, then upload and commit it over ``port_url``.
 
     ``progress(bytes_done, bytes_total)`` is called as ACKs arrive. ``run`` starts the program
     after the commit. A program that does not parse raises :class:`ProgramError` before the
     port is opened. On failure the controller keeps its previous program and the error says so.
+    ``timeout`` (s) and ``retries`` bound each frame; ``long_timeout`` (s) is how long a commit
+    or RUN (which compile the program on the controller) is retried before giving up.
     """
     data = program_text.encode("utf-8") if isinstance(program_text, str) else bytes(program_text)
     if check:
@@ -543,7 +563,7 @@ def upload(program_text: str | bytes, port_url: str, baud: int = 115200, window:
         except UnicodeDecodeError as exc:
             raise ProgramError(f"{filename}: not UTF-8 text ({exc.reason} at byte {exc.start}); nothing sent") from None
         check_program(text, filename)
-    with LinkClient(port_url, baud=baud, timeout=timeout, retries=retries) as link:
+    with LinkClient(port_url, baud=baud, timeout=timeout, retries=retries, long_timeout=long_timeout) as link:
         result = link.upload(data, window=window, progress=progress, max_segment=max_segment)
         if run:
             link.run()

@@ -51,7 +51,8 @@ class _Bar:
     """A click progress bar fed by (bytes_done, bytes_total) callbacks, with rate and ETA."""
 
     def __init__(self, label: str, enabled: bool) -> None:
-        self.label, self.enabled = label, enabled
+        # only on a terminal: elsewhere click would print the bare label, a stray stderr line
+        self.label, self.enabled = label, enabled and sys.stderr.isatty()
         self.bar: Any = None
         self.done = 0
         self.t0 = time.monotonic()

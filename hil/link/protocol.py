@@ -7,7 +7,7 @@ host -> controller
     ``U<tag> <uid> <nbytes>``          open (or resume) the upload ``uid``
     ``D<off> <data>`` / ``L`` / ``M``  program bytes at byte offset ``off``;
                                        ``L`` appends an implied LF, ``M`` an implied CRLF
-    ``C<tag> <uid> <sha256>``          commit the staged upload if its SHA-256 matches
+    ``C<tag> <sha256>``                commit the staged upload ``sha256[:16]`` if its SHA-256 matches
     ``X<tag> <command>``               online command (``RUN``, ``STOP``, ``?DPOS(0)``, ...)
 
 controller -> host

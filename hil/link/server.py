@@ -322,8 +322,11 @@ class LinkServer:
         return self._ok(tag, b"%x %s" % (st.cum, self.boot.encode()))
 
     def _req_C(self, tag: bytes, rest: bytes, now: float) -> bytes:
-        uid_b, sha_b = rest.split(b" ")
-        uid, sha = uid_b.decode("ascii"), sha_b.decode("ascii").lower()
+        sha = rest.decode("ascii").lower()
+        if len(sha) != 64:
+            raise ValueError("bad sha")
+        hexint(rest[:16])
+        uid = sha[:UID_LEN]
         st = self.staged.get(uid)
         if st is None:
             return self._err(tag, ErrorCode.NO_SESSION)
@@ -331,7 +334,7 @@ class LinkServer:
             return self._err(tag, ErrorCode.INCOMPLETE, f"upload incomplete: {st.cum} of {st.nbytes} bytes staged")
         data = bytes(st.buf)
         actual = hashlib.sha256(data).hexdigest()
-        if actual != sha or not sha.startswith(uid):
+        if actual != sha:
             del self.staged[uid]
             if self.conn.active is st:
                 self.conn.active = None
@@ -353,7 +356,7 @@ class LinkServer:
         del self.staged[uid]
         self.conn.active = None
         self.stats["commits"] += 1
-        return self._ok(tag, actual.encode())
+        return self._ok(tag, actual[:UID_LEN].encode())
 
     def _req_X(self, tag: bytes, rest: bytes, now: float) -> bytes:
         cmd = unescape(rest).decode("utf-8", "replace").strip()

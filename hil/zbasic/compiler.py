@@ -21,6 +21,7 @@ math helpers named in :data:`hil.zbasic.names.FUNCTIONS`, ``_mod``, ``_pow``.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -87,6 +88,65 @@ class Program:
 
 
 # ---------------------------------------------------------------------------------------------
+def _first_token(node: Any) -> Token | None:
+    if isinstance(node, Token):
+        return node
+    if isinstance(node, Tree):
+        stack = [node]
+        while stack:
+            n = stack.pop()
+            if isinstance(n, Token):
+                return n
+            if isinstance(n, Tree):
+                stack.extend(reversed([c for c in n.children if c is not None]))
+    return None
+
+
+_NUM = r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?"
+_FAST_FILL = re.compile(
+    r"([ \t]*)TABLE[ \t]*\([ \t]*(" + _NUM + r"(?:[ \t]*,[ \t]*" + _NUM + r")+)[ \t]*\)[ \t]*(?:'[^\n]*)?", re.I)
+_FAST_SET = re.compile(
+    r"([ \t]*)TABLE[ \t]*\([ \t]*(" + _NUM + r")[ \t]*\)[ \t]*=[ \t]*(" + _NUM + r")[ \t]*(?:'[^\n]*)?", re.I)
+_SPLIT = re.compile(r"[ \t]*,[ \t]*")
+FAST_MARK = "__TABLEFILL__"
+
+
+def _fast_table_lines(src: str) -> tuple[str, dict[int, tuple[str, list[float]]]]:
+    """Pre-parse bulk data lines ``TABLE(i, v, ...)`` / ``TABLE(i) = v`` with numeric literals.
+
+    Such lines (the bulk of generated programs) are replaced by a placeholder statement for
+    the grammar; the values go straight to the compiler.  Returns the new text and
+    ``{line: (kind, values)}``.
+    """
+    fast: dict[int, tuple[str, list[float]]] = {}
+    if "TABLE" not in src.upper():
+        return src, fast
+    lines = src.split("\n")
+    for i, ln in enumerate(lines):
+        head = ln.lstrip(" \t")[:5]
+        if head.upper() != "TABLE":
+            continue
+        m = _FAST_FILL.fullmatch(ln)
+        if m:
+            kind = "fill"
+            vals_txt = _SPLIT.split(m.group(2).strip())
+        else:
+            m = _FAST_SET.fullmatch(ln)
+            if not m:
+                continue
+            kind = "set"
+            vals_txt = [m.group(2), m.group(3)]
+        try:
+            vals = [float(v) for v in vals_txt]
+        except ValueError:  # pragma: no cover - the regex only admits numbers
+            continue
+        if not all(math.isfinite(v) for v in vals):
+            continue  # let the full parser report it
+        fast[i + 1] = (kind, vals)
+        lines[i] = m.group(1) + FAST_MARK
+    return "\n".join(lines), fast
+
+
 def fmt_const(v: float) -> str:
     """Python source for a float constant (also inf and nan)."""
     if math.isnan(v):
@@ -115,6 +175,7 @@ class _Compiler:
             self.n_globals = 0
         self.main = Unit("", [])
         self.unit = self.main
+        self.fast: dict[int, tuple[str, list[float]]] = {}
 
     # -- errors --------------------------------------------------------------------------------
     def err(self, node: Any, msg: str) -> BasicError:
@@ -123,20 +184,13 @@ class _Compiler:
 
     @staticmethod
     def pos(node: Any) -> tuple[int, int]:
-        if isinstance(node, Token):
-            return (node.line or 1, node.column or 1)
-        if isinstance(node, Tree):
-            meta = node.meta
-            if not getattr(meta, "empty", True):
-                return (meta.line, meta.column)
-            for ch in node.children:
-                if ch is not None:
-                    p = _Compiler.pos(ch)
-                    if p != (1, 1) or isinstance(ch, Token):
-                        return p
+        """Location of ``node``: its leftmost token (or a ``(line, col)`` tuple)."""
         if isinstance(node, tuple) and len(node) == 2:
             return node
-        return (1, 1)
+        tok = _first_token(node)
+        if tok is None:
+            return (1, 1)
+        return (tok.line or 1, tok.column or 1)
 
     # -- pass 1: declarations ------------------------------------------------------------------
     def check_user_name(self, tok: Token, what: str) -> str:
@@ -435,7 +489,9 @@ class _Compiler:
             es = [self._expr(a) for a in args]
             src = f"{helper}({', '.join(e.src for e in es)})"
             if name == "TABLE":  # hot path: inline the bounds-checked read (_T = table.item)
-                src = f"(_T(_i) if 0 <= (_i := int({es[0].src})) < _TN else _tabx(_i))"
+                src = f"(_TM[_i] if 0 <= (_i := int({es[0].src})) < _TN else _tabx(_i))"
+            elif name == "IN":
+                src = f"((1.0 if _INP[_i] else 0.0) if 0 <= (_i := int({es[0].src})) < _NIN else _inx(_i))"
             dep = max(e.dep for e in es)
             if name in N.FUNCTIONS and all(e.const is not None for e in es):
                 return self.fold(src, Expr("", 0, 0.0), Expr("", 0, 0.0), ref)
@@ -698,7 +754,7 @@ class _Compiler:
         for c in st.children[1:]:
             if c is None:
                 continue
-            if isinstance(c, Token) and c.type == "PSEP":
+            if isinstance(c, Token) and c.type in ("COMMA", "SEMI"):
                 items.append(("sep", str(c)))
             elif isinstance(c, Tree) and c.data == "pitem":
                 x = c.children[0]
@@ -768,6 +824,14 @@ class _Compiler:
         ref = st.children[0]
         name_tok, parens, args, axis_node = self.args_of(ref)
         name = str(name_tok).upper()
+        if name == FAST_MARK and not parens and name_tok.line in self.fast:
+            kind, vals = self.fast[name_tok.line]
+            es = [Expr(fmt_const(v), 0, v) for v in vals]
+            if kind == "fill":
+                self.emit(st, "fill_table", es[0], es[1:])
+            else:
+                self.emit(st, "let_table", es[0], es[1])
+            return
         if name in self.subs_decl:
             if axis_node is not None:
                 raise self.err(ref, "AXIS(n) cannot follow a SUB call")
@@ -832,8 +896,10 @@ def compile_source(text: str, filename: str = "<program>", *, base: Program | No
     if not isinstance(text, str):
         raise BasicError(filename, 1, 1, "program text must be a string")
     src = normalize_source(text)
-    tree = parse_tree(src, filename)
+    fast_src, fast = _fast_table_lines(src)
+    tree = parse_tree(fast_src, filename)
     c = _Compiler(filename, base=base, online=online)
+    c.fast = fast
     try:
         lines = [ln for ln in tree.children if isinstance(ln, Tree)]
         c.pass1(lines)

@@ -62,7 +62,7 @@ exit_sub: EXIT SUB
 
 assign: ref EQ expr ("," expr)*
 call: ref
-print: (PRINT | QMARK) [pitem (PSEP pitem?)*]
+print: (PRINT | QMARK) [pitem ((COMMA | SEMI) pitem?)*]
 print_star: (PRINT | QMARK) STAR NAME
 pitem: expr | STRING
 goto: GOTO NAME
@@ -108,7 +108,8 @@ EQ: "="
 STAR: "*"
 SLASH: "/"
 ADDOP: "+" | "-"
-PSEP: "," | ";"
+COMMA: ","
+SEMI: ";"
 QMARK: "?"
 
 IF: "IF"i
@@ -168,7 +169,7 @@ _parser: Lark | None = None
 def _get_parser() -> Lark:
     global _parser
     if _parser is None:
-        _parser = Lark(GRAMMAR, parser="lalr", lexer="contextual", propagate_positions=True,
+        _parser = Lark(GRAMMAR, parser="lalr", lexer="contextual", propagate_positions=False,
                        maybe_placeholders=True)
     return _parser
 
@@ -194,7 +195,7 @@ def _describe_token(tok: Token) -> str:
 _TERMINAL_NAMES = {
     "_NL": "end of line", "_COLON": "':'", "LPAR": "'('", "RPAR": "')'", "COMMA": "','",
     "EQUAL": "'='", "STAR": "'*'", "CIRCUMFLEX": "'^'", "CMPOP": "comparison", "ADDOP": "'+' or '-'",
-    "STAR": "'*'", "SLASH": "'/'", "EQ": "'='", "PSEP": "',' or ';'", "QMARK": "'?'", "NAME": "name", "NUMBER": "number",
+    "STAR": "'*'", "SLASH": "'/'", "EQ": "'='", "SEMI": "';'", "QMARK": "'?'", "NAME": "name", "NUMBER": "number",
     "HEX": "hex number", "STRING": "string", "LABEL": "label", "$END": "end of input",
 }
 

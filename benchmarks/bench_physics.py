@@ -1,0 +1,77 @@
+"""Benchmark (run by hand): simulated seconds per wall second of the MuJoCo walk.
+
+The 10-second trot of the paper's robot (plus the 0.5 s settle), measured three ways
+in the same process, best of N:
+
+- ``bare``: the same compiled model stepped by a plain ``mj_step`` loop with constant
+  commands (the rest pose), no sensor copy, no measurement: the engine's own speed;
+- ``one``: ``run_physics`` for one trajectory (table, commands, simulation, measurement);
+- ``all``: ``run_physics_many`` for the three trajectories on two threads (``zmc-gait
+  physics --trajectory all``), counted as 3 × 10.5 simulated seconds.
+
+Target: at least 20x real time on two cores.
+
+    python benchmarks/bench_physics.py [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+from codegen import physics as phys
+from codegen.gait import get_gait
+from codegen.robot import default_robot
+from codegen.trajectory import TrajectoryParams
+
+SECONDS = 10.0
+
+
+def bare(robot, model, steps: int) -> None:
+    data = mujoco.MjData(model)
+    rest = np.radians([robot.leg.rest_theta1_deg, robot.leg.rest_theta2_deg] * 4)
+    data.qpos[:] = phys.initial_qpos(robot, model, rest)
+    data.ctrl[:] = rest
+    mujoco.mj_forward(model, data)
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    robot = default_robot()
+    params = TrajectoryParams(h1=robot.leg.h1)
+    trot = get_gait("trot")
+    model = phys.build_model(robot)
+    sim_s = SECONDS + phys.SETTLE_S
+    steps = int(round(sim_s / robot.physics.timestep_s))
+
+    t_bare = best(lambda: bare(robot, model, steps), args.repeat)
+    t_one = best(lambda: phys.run_physics(robot, "quintic", params, trot, SECONDS), args.repeat)
+    t_all = best(lambda: phys.run_physics_many(robot, ["quintic", "cycloid", "cubic"], params, trot, SECONDS,
+                                               threads=2), args.repeat)
+    print(f"model: nq={model.nq} nu={model.nu} timestep={robot.physics.timestep_s:g} s, "
+          f"{sim_s:g} simulated s per walk, best of {args.repeat}")
+    print(f"{'bare mj_step loop, constant command':<44}{t_bare:8.3f} s wall  {sim_s / t_bare:7.1f}x real time")
+    print(f"{'run_physics, one trajectory':<44}{t_one:8.3f} s wall  {sim_s / t_one:7.1f}x real time")
+    print(f"{'run_physics_many, 3 trajectories, 2 threads':<44}{t_all:8.3f} s wall  "
+          f"{3 * sim_s / t_all:7.1f}x real time")
+    print(f"one-trajectory overhead against bare: {t_one / t_bare:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

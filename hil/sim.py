@@ -1,0 +1,385 @@
+"""Replay a ZMC432 Basic program on the simulated controller and validate what it outputs.
+
+:func:`simulate_program` is the library behind ``zmc-gait hil sim``: it loads the
+``.bas`` file, finds ``NAME.pulses.csv`` and ``NAME.manifest.json`` beside it,
+runs :class:`hil.controller.SimulatedController` in simulated time and hands the
+trace to :func:`hil.validate.validate`.
+
+For a ``player`` program (manifest ``inputs.template == "player"``) the Modbus
+registers are preloaded from the pulse table exactly as the host would write
+them through the register map (:mod:`codegen.modbus_map`): the header (rows,
+ticks per row, cycles, axes), the int32 positions low word first from
+``table_reg`` on, and last the start flag, so the resident player plays the
+table once it has booted.
+
+Inputs script
+-------------
+A small text file scheduling digital input changes (for the emergency-stop and
+stop inputs), one change per line::
+
+    # time_s  input  state
+    0.5       0      1        # emergency stop pressed at 0.5 s
+    2         1      on       # stop input on at 2 s
+
+``time_s`` is simulated seconds from the start (a number >= 0), ``input`` the
+input number (integer >= 0), ``state`` ``0``/``1`` or ``on``/``off``
+(case-insensitive).  Fields are separated by spaces or tabs; ``#`` starts a
+comment; blank lines are ignored.  A change applies at the servo tick nearest
+to ``time_s``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codegen.errors import ParameterError, RobotFileError
+from codegen.pulses import PulseTable
+from codegen.robot import Robot, default_robot, robot_from_dict
+from hil.validate import Check, Plan, Report, Tolerances, plan_from_manifest, validate
+
+#: Seconds of simulated time ``hil sim`` runs by default.
+DEFAULT_SECONDS = 10.0
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """What one replay produced: the trace, the validation report and the program's PRINT output."""
+
+    trace: Any  # hil.controller.Trace
+    report: Report
+    console: list[str]
+    program: Path
+    pulses_path: Path | None
+    manifest_path: Path | None
+    table: PulseTable | None
+    plan: Plan | None
+    robot: Robot
+    template: str | None
+    cycles: int | None
+
+
+# ----------------------------------------------------------------------------- input files
+
+
+def parse_inputs_script(text: str, filename: str = "<inputs>") -> list[tuple[float, int, int]]:
+    """Parse an inputs script (see the module docstring) to ``[(time_s, input, state), ...]``.
+
+    Raises :class:`ParameterError` as ``file:line: message``.
+    """
+    out: list[tuple[float, int, int]] = []
+    for no, raw in enumerate(text.replace("\r\n", "\n").split("\n"), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        if len(parts) != 3:
+            raise ParameterError(f"{filename}:{no}: expected 'time_s input state', got {raw.strip()!r}")
+        t_s, n_s, st_s = parts
+        try:
+            t = float(t_s)
+        except ValueError:
+            raise ParameterError(f"{filename}:{no}: time {t_s!r} is not a number of seconds") from None
+        if not np.isfinite(t) or t < 0:
+            raise ParameterError(f"{filename}:{no}: time must be a finite number >= 0, got {t_s!r}")
+        try:
+            n = int(n_s)
+        except ValueError:
+            raise ParameterError(f"{filename}:{no}: input {n_s!r} is not an integer") from None
+        if n < 0:
+            raise ParameterError(f"{filename}:{no}: input must be >= 0, got {n}")
+        st = {"0": 0, "1": 1, "off": 0, "on": 1}.get(st_s.lower())
+        if st is None:
+            raise ParameterError(f"{filename}:{no}: state must be 0, 1, on or off, got {st_s!r}")
+        out.append((t, n, st))
+    return out
+
+
+def _read_text(path: Path, what: str) -> str:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"{what} {path} is not UTF-8 text") from None
+
+
+def companion_paths(program: Path) -> tuple[Path, Path]:
+    """``NAME.pulses.csv`` and ``NAME.manifest.json`` beside ``NAME.bas``."""
+    program = Path(program)
+    base = program.with_suffix("") if program.suffix.lower() == ".bas" else program
+    return base.with_name(base.name + ".pulses.csv"), base.with_name(base.name + ".manifest.json")
+
+
+def robot_from_manifest(data: dict[str, Any]) -> Robot:
+    """Rebuild the robot a manifest recorded (``Robot.to_dict()`` form) as a validated :class:`Robot`."""
+    try:
+        d = {"name": data["name"], "assumed": list(data.get("assumed", []))}
+        for section in ("body", "leg", "linkage", "controller", "physics"):
+            d[section] = {k: v for k, v in data[section].items() if k != "h1"}
+        legs = {}
+        for name, ld in data["legs"].items():
+            legs[name] = {
+                "mirror_x": ld["mirror_x"],
+                "hip": {k: v for k, v in ld["hip"].items() if k not in ("leg", "joint")},
+                "knee": {k: v for k, v in ld["knee"].items() if k not in ("leg", "joint")},
+            }
+        d["legs"] = legs
+        return robot_from_dict(d)
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ParameterError(f"manifest: the robot record is incomplete (missing {exc})") from None
+    except RobotFileError as exc:
+        raise ParameterError(f"manifest: robot: {exc}") from None
+
+
+def load_table(path: Path, robot: Robot) -> PulseTable:
+    """Read a ``NAME.pulses.csv`` with the robot's servo period and motor names."""
+    text = _read_text(path, "pulse table")
+    try:
+        raw = PulseTable.from_csv(text, robot.controller.servo_period_s)
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+    by_axis = {m.axis: m for m in robot.motors}
+    missing = [a for a in raw.axes if a not in by_axis]
+    if missing:
+        raise ParameterError(f"{path}: column axis{missing[0]} is not a motor of robot {robot.name!r}")
+    return PulseTable(raw.ticks, raw.positions, raw.dt_ticks, raw.servo_period,
+                      tuple(by_axis[a].name for a in raw.axes), raw.axes)
+
+
+def _modbus_map():
+    from codegen.modbus_map import DEFAULT_MAP
+
+    return DEFAULT_MAP
+
+
+def preload_player(controller: Any, table: PulseTable, cycles: int, modbus: Any = None) -> None:
+    """Write a table into the controller's Modbus registers as the host would, then set the start flag."""
+    mm = _modbus_map() if modbus is None else modbus
+    regs = controller.modbus_regs
+    n_axes = len(table.axes)
+    words = mm.encode_table(table.positions)
+    end = mm.table_reg + words.size
+    if end > regs.size:
+        raise ParameterError(f"the pulse table needs Modbus registers up to {end}, the controller has {regs.size}")
+    for name, value in (("rows", table.rows), ("ticks", table.dt_ticks), ("cycles", cycles), ("axes", n_axes)):
+        if not 0 <= value <= 0xFFFF:
+            raise ParameterError(f"player header {name}={value} does not fit in one 16-bit Modbus register")
+    regs[mm.table_reg:end] = words
+    regs[mm.rows_reg] = table.rows
+    regs[mm.ticks_reg] = table.dt_ticks
+    regs[mm.cycles_reg] = cycles
+    regs[mm.axes_reg] = n_axes
+    regs[mm.flag_reg] = mm.flag_start
+
+
+def _player_check(controller: Any, cycles: int, modbus: Any = None) -> Check:
+    """The player's own report: status register done and start flag taken."""
+    mm = _modbus_map() if modbus is None else modbus
+    regs = controller.modbus_regs
+    status = int(regs[mm.status_reg])
+    flag = int(regs[mm.flag_reg])
+    names = {mm.status_idle: "idle", mm.status_running: "running", mm.status_done: "done",
+             mm.status_refused: "refused"}
+    if flag == mm.flag_start:
+        return Check("player", False, f"the player never took the job: start flag MODBUS_REG({mm.flag_reg}) "
+                     f"is still {flag}", expected=0, actual=flag)
+    if cycles and status != mm.status_done:
+        return Check("player", False, f"status MODBUS_REG({mm.status_reg}) = {status} "
+                     f"({names.get(status, 'unknown')}), expected {mm.status_done} (done)",
+                     expected=mm.status_done, actual=status)
+    return Check("player", True, f"took the job (start flag cleared), status MODBUS_REG({mm.status_reg}) = "
+                 f"{status} ({names.get(status, 'unknown')})")
+
+
+def _estop_on_tick(inputs: list[tuple[float, int, int]], estop_input: int, servo: float) -> int | None:
+    """Tick at which the inputs script first switches the emergency-stop input on, or None."""
+    on = [t for t, n, st in inputs if n == estop_input and st]
+    return int(round(min(on) / servo)) if on else None
+
+
+def _estop_check(trace: Any, k: int, estop_input: int) -> Check:
+    """The emergency stop stopped every axis within one servo tick of the input changing.
+
+    The input changes at boundary ``k``; the watcher task's RAPIDSTOP must run at
+    ``k`` or ``k + 1`` and every later row must hold the position of the stop.
+    """
+    est = getattr(trace, "estop_tick", None)
+    if est is None:
+        return Check("estop", False, f"emergency-stop input {estop_input} switched on at tick {k}, but no "
+                     f"RAPIDSTOP ran", tick=k)
+    if not k <= est <= k + 1:
+        return Check("estop", False, f"emergency-stop input {estop_input} on at tick {k}, RAPIDSTOP at tick "
+                     f"{est}: {est - k} ticks later (at most 1 allowed)", tick=int(est), expected=k + 1, actual=est)
+    p = trace.pulses()
+    held = p[est + 1:] if est + 1 < p.shape[0] else p[:0]
+    moved = np.abs(held - p[est]) > 1e-9
+    if moved.any():
+        i = int(np.flatnonzero(moved.any(axis=1))[0])
+        a = int(np.flatnonzero(moved[i])[0])
+        tick = int(est + 1 + i)
+        return Check("estop", False, f"axis {a} still moves at tick {tick} after the RAPIDSTOP at tick {est}: "
+                     f"{p[tick, a]:.6g} pulses, {p[est, a]:.6g} held expected", axis=a, tick=tick,
+                     expected=float(p[est, a]), actual=float(p[tick, a]))
+    return Check("estop", True, f"emergency-stop input {estop_input} on at tick {k}: RAPIDSTOP at tick {est}, "
+                 f"every axis held from then on ({held.shape[0]} more ticks in the trace)")
+
+
+# ----------------------------------------------------------------------------- the replay
+
+
+def simulate_program(
+    path: str | Path,
+    pulses_path: str | Path | None = None,
+    seconds: float = DEFAULT_SECONDS,
+    robot: Robot | None = None,
+    inputs_script: str | Path | None = None,
+    *,
+    manifest_path: str | Path | None = None,
+    tolerances: Tolerances = Tolerances(),
+) -> SimResult:
+    """Run a ``.bas`` program on the simulated ZMC432 for at most ``seconds`` and validate its trace.
+
+    ``pulses_path`` defaults to ``NAME.pulses.csv`` beside the program (if it
+    exists; with no table only the checks that need none run), the manifest to
+    ``NAME.manifest.json``.  ``robot`` defaults to the robot recorded in the
+    manifest, else the built-in robot.  ``inputs_script``: a file in the
+    format of the module docstring.  Bad input (unreadable file, parse error,
+    malformed table or manifest) raises :class:`ParameterError`; a parse error
+    reads ``file:line:col: message``.
+    """
+    from hil.controller import SimulatedController
+    from hil.zbasic import BasicError
+
+    program = Path(path)
+    if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
+        raise ParameterError(f"seconds must be > 0, got {seconds!r}")
+    source = _read_text(program, "program")
+    default_pulses, default_manifest = companion_paths(program)
+
+    manifest: dict[str, Any] | None = None
+    mpath = Path(manifest_path) if manifest_path is not None else (default_manifest if default_manifest.exists() else None)
+    if mpath is not None:
+        try:
+            manifest = json.loads(_read_text(mpath, "manifest"))
+        except json.JSONDecodeError as exc:
+            raise ParameterError(f"manifest {mpath}: not JSON ({exc.msg} at line {exc.lineno})") from None
+        if not isinstance(manifest, dict):
+            raise ParameterError(f"manifest {mpath}: expected a JSON object")
+
+    if robot is None:
+        robot = robot_from_manifest(manifest["robot"]) if manifest and "robot" in manifest else default_robot()
+
+    ppath = Path(pulses_path) if pulses_path is not None else (default_pulses if default_pulses.exists() else None)
+    table = load_table(ppath, robot) if ppath is not None else None
+
+    inputs: list[tuple[float, int, int]] = []
+    if inputs_script is not None:
+        ipath = Path(inputs_script)
+        inputs = parse_inputs_script(_read_text(ipath, "inputs script"), str(ipath))
+
+    inputs_meta = manifest.get("inputs", {}) if manifest else {}
+    template = inputs_meta.get("template") if isinstance(inputs_meta, dict) else None
+    cycles = inputs_meta.get("cycles") if isinstance(inputs_meta, dict) else None
+    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 0):
+        raise ParameterError(f"manifest {mpath}: inputs.cycles must be an integer >= 0, got {cycles!r}")
+    plan = plan_from_manifest(manifest) if manifest and table is not None else None
+    resident = template == "player"
+
+    ctl = robot.controller
+    n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)
+    controller = SimulatedController(axes=n_axes, servo_period=ctl.servo_period_s,
+                                     buffer_capacity=ctl.motion_buffer)
+    try:
+        controller.load(source, filename=str(program))
+    except BasicError as exc:
+        raise ParameterError(str(exc)) from None
+    if resident:
+        if table is None:
+            raise ParameterError(f"{program} is a player program: it needs its pulse table "
+                                 f"({default_pulses} or --pulses) to preload the Modbus registers")
+        preload_player(controller, table, int(cycles or 0))
+    for _, n, _ in inputs:
+        if n >= controller.n_inputs:
+            raise ParameterError(f"inputs script: input {n} does not exist (the controller has "
+                                 f"{controller.n_inputs} inputs, 0..{controller.n_inputs - 1})")
+    try:
+        trace = controller.run(seconds=float(seconds), inputs=inputs or None)
+    except BasicError as exc:
+        raise ParameterError(str(exc)) from None
+
+    k_estop = _estop_on_tick(inputs, ctl.estop_input, ctl.servo_period_s)
+    report = validate(trace, table, robot, planned=plan, cycles=cycles, resident=resident,
+                      estop_expected=k_estop is not None, tolerances=tolerances)
+    extra = []
+    if resident and k_estop is None:
+        extra.append(_player_check(controller, int(cycles or 0)))
+    if k_estop is not None:
+        extra.append(_estop_check(trace, k_estop, ctl.estop_input))
+    if extra:
+        report = report.with_checks(extra)
+    return SimResult(trace, report, list(trace.console), program, ppath, mpath, table, plan, robot,
+                     template, cycles)
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def format_report(result: SimResult) -> str:
+    """The aligned check table ``hil sim`` prints, one line per check plus a summary line."""
+    rep = result.report
+    rows = [(c.name, "PASS" if c.passed else "FAIL", c.detail) for c in rep.checks]
+    rows += [(name, "n/a", reason) for name, reason in rep.skipped]
+    w = max([len("check"), *(len(r[0]) for r in rows)])
+    lines = [f"{'check':<{w}}  result  detail"]
+    lines += [f"{name:<{w}}  {res:<6}  {detail}" for name, res, detail in rows]
+    tr = result.trace
+    n = len(tr.ticks)
+    failed = [c.name for c in rep.failures]
+    lines.append(
+        f"{result.program.name}: {len(rep.checks)} checks, {len(rep.checks) - len(failed)} passed, "
+        f"{len(failed)} failed; trace {n} ticks ({(n - 1) * tr.servo_period:.3f} s simulated, "
+        f"{getattr(tr, 'stop_reason', 'finished')}), table "
+        + (str(result.pulses_path) if result.pulses_path else "none")
+    )
+    return "\n".join(lines) + "\n"
+
+
+def report_json(result: SimResult) -> str:
+    """The ``--report`` JSON: the report plus what was replayed; sorted keys, stable."""
+    d = result.report.to_dict()
+    tr = result.trace
+    d["program"] = str(result.program)
+    d["pulses"] = str(result.pulses_path) if result.pulses_path else None
+    d["manifest"] = str(result.manifest_path) if result.manifest_path else None
+    d["template"] = result.template
+    d["trace"] = {
+        "ticks": int(len(tr.ticks)), "servo_period_s": float(tr.servo_period), "timed_out": bool(tr.timed_out),
+        "stop_reason": getattr(tr, "stop_reason", None), "estop_tick": getattr(tr, "estop_tick", None),
+    }
+    d["robot"] = result.robot.name
+    return json.dumps(d, sort_keys=True, indent=2) + "\n"
+
+
+def console_text(result: SimResult) -> str:
+    """The program's PRINT output, one line per PRINT (empty when nothing was printed)."""
+    return "".join(line + "\n" for line in result.console)
+
+
+def save_trace(trace: Any, path: str | Path) -> None:
+    """Write ``trace`` as ``.npz`` atomically (via :meth:`Trace.save` into memory, then ``atomic_write``)."""
+    import io
+    import tempfile
+
+    from codegen.fileio import atomic_write
+
+    path = Path(path)
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d) / "trace.npz"
+        trace.save(str(tmp))
+        data = tmp.read_bytes()
+    atomic_write(path, data)

@@ -1,0 +1,287 @@
+"""``hil sim``: generated programs replayed on the simulated ZMC432, tampering, the CLI contract."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import render
+from codegen.errors import ParameterError
+from codegen.fileio import atomic_write_many
+from codegen.gait import get_gait
+from codegen.robot import default_robot
+from codegen.trajectory import TrajectoryParams
+from hil.controller import Trace
+from hil.sim import (
+    companion_paths, format_report, parse_inputs_script, robot_from_manifest, simulate_program,
+)
+
+KINDS = ("quintic", "cycloid", "cubic")
+TEMPLATES = ("trot", "single-leg", "player")
+
+
+def _generate(out: Path, kind: str, template: str, cycles: int = 2, robot=None) -> Path:
+    robot = robot or default_robot()
+    prog = render.generate(robot, kind, TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),
+                           template=template, cycles=cycles)
+    files = prog.files(out / f"{kind}-{template}.bas")
+    atomic_write_many(files)
+    return out / f"{kind}-{template}.bas"
+
+
+@pytest.fixture(scope="module")
+def programs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("programs")
+    return {(k, t): _generate(out, k, t) for k in KINDS for t in TEMPLATES}
+
+
+def _copy(program: Path, dest: Path, name: str, text: str | None = None) -> Path:
+    """A copy of a program with its table and manifest under a new name (optionally new text)."""
+    pulses, manifest = companion_paths(program)
+    target = dest / f"{name}.bas"
+    target.write_bytes(program.read_bytes() if text is None else text.encode("ascii"))
+    shutil.copy(pulses, dest / f"{name}.pulses.csv")
+    shutil.copy(manifest, dest / f"{name}.manifest.json")
+    return target
+
+
+def _lines(program: Path) -> list[str]:
+    return program.read_bytes().decode("ascii").split("\r\n")
+
+
+# ----------------------------------------------------------------------------- generated programs pass
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("template", TEMPLATES)
+def test_every_generated_program_passes(programs, kind, template):
+    res = simulate_program(programs[kind, template])
+    assert res.report.passed, [c.detail for c in res.report.failures]
+    names = [c.name for c in res.report.checks]
+    assert "segment_ends" in names and "foot_path" in names and res.report.cycles == 2
+    assert ("phase" in names) == (template != "single-leg")
+    assert ("player" in names) == (template == "player")
+
+
+def test_the_player_is_fed_through_the_modbus_registers(programs):
+    res = simulate_program(programs["quintic", "player"])
+    c = res.report.check("player")
+    assert c.passed and "status MODBUS_REG(1) = 2 (done)" in c.detail
+    assert res.report.check("segment_ends").passed
+
+
+def test_an_endless_program_passes_until_the_time_limit(tmp_path):
+    prog = _generate(tmp_path, "cycloid", "trot", cycles=0)
+    res = simulate_program(prog, seconds=3.2)
+    assert res.trace.timed_out and res.report.passed
+    assert "endless program (cycles=0): 2 full cycle(s)" in res.report.check("completed").detail
+
+
+# ----------------------------------------------------------------------------- tampering
+
+
+def test_one_changed_table_value_fails_segment_ends_precisely(programs, tmp_path):
+    src = programs["quintic", "trot"]
+    lines = _lines(src)
+    i = next(k for k, line in enumerate(lines) if line.startswith("TABLE(40,"))
+    vals = lines[i][len("TABLE("):-1].split(",")
+    old = int(vals[3])  # TABLE(42): row 5, column 2 = RF.hip
+    vals[3] = str(old + 7)
+    lines[i] = "TABLE(" + ",".join(vals) + ")"
+    res = simulate_program(_copy(src, tmp_path, "val", "\r\n".join(lines)))
+    c = res.report.check("segment_ends")
+    t0 = res.report.t0
+    assert not c.passed and (c.axis, c.motor, c.tick) == (2, "RF.hip", t0 + 50)
+    assert f"RF.hip (axis 2) at tick {t0 + 50} (cycle 1, row 5): expected {old} pulses, replayed {old + 7}" in c.detail
+
+
+def test_a_changed_move_ptabs_tick_count_fails_with_how_late(programs, tmp_path):
+    src = programs["quintic", "trot"]
+    text = src.read_bytes().decode("ascii")
+    assert text.count("MOVE_PTABS(10,") == 1
+    res = simulate_program(_copy(src, tmp_path, "ticks", text.replace("MOVE_PTABS(10,", "MOVE_PTABS(11,")))
+    c = res.report.check("segment_ends")
+    t0 = res.report.t0
+    assert not c.passed and c.tick == t0 + 10
+    assert f"row 1 is reached at tick {t0 + 11} instead (1 tick late: segments last 10 ticks in the table)" in c.detail
+
+
+def test_a_deleted_table_line_fails_at_its_first_entry(programs, tmp_path):
+    src = programs["cubic", "trot"]
+    lines = _lines(src)
+    i = next(k for k, line in enumerate(lines) if line.startswith("TABLE(") and not line.startswith("TABLE(0,"))
+    start = int(lines[i][len("TABLE("):].split(",")[0])
+    row, col = divmod(start, 8)
+    res = simulate_program(_copy(src, tmp_path, "del", "\r\n".join(lines[:i] + lines[i + 1:])))
+    c = res.report.check("segment_ends")
+    assert not c.passed and c.axis == col and f"(cycle 1, row {row})" in c.detail and c.actual == 0
+
+
+def test_a_deleted_move_ptabs_line_fails_segment_ends(programs, tmp_path):
+    src = programs["quintic", "single-leg"]
+    lines = [line for line in _lines(src) if "MOVE_PTABS(" not in line]
+    res = simulate_program(_copy(src, tmp_path, "nomove", "\r\n".join(lines)))
+    assert not res.report.passed and not res.report.check("segment_ends").passed
+
+
+def test_a_changed_player_tick_count_fails(programs, tmp_path):
+    src = programs["cycloid", "player"]
+    text = src.read_bytes().decode("ascii")
+    assert "MOVE_PTABS(zc_ticks," in text
+    res = simulate_program(_copy(src, tmp_path, "ptick", text.replace("MOVE_PTABS(zc_ticks,", "MOVE_PTABS(zc_ticks + 1,")))
+    c = res.report.check("segment_ends")
+    assert not c.passed and "1 tick late" in c.detail
+
+
+def test_a_robot_with_a_low_pulse_rate_limit_fails_pulse_rate(programs, tmp_path, cli_run):
+    robot_file = tmp_path / "low.toml"
+    assert cli_run("robot", "init", robot_file).returncode == 0
+    text = robot_file.read_text()
+    lines = [("max_pulse_hz = 20000.0" if line.startswith("max_pulse_hz ") else line) for line in text.splitlines()]
+    robot_file.write_text("\n".join(lines) + "\n")
+    r = cli_run("hil", "sim", programs["quintic", "trot"], "--robot", robot_file)
+    assert r.returncode == 1
+    row = next(line for line in r.stdout.splitlines() if line.startswith("pulse_rate"))
+    assert "FAIL" in row and "pulses/s > max_pulse_hz 20000" in row
+    assert r.stderr.strip().endswith("1 of 10 checks failed: pulse_rate")
+
+
+# ----------------------------------------------------------------------------- the command line
+
+
+def test_hil_sim_prints_an_aligned_table_and_exits_0(programs, cli_run):
+    r = cli_run("hil", "sim", programs["quintic", "trot"])
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].split() == ["check", "result", "detail"]
+    col = lines[0].index("result")
+    assert all(line[col:col + 4] == "PASS" for line in lines[1:-1])
+    assert lines[-1].startswith("quintic-trot.bas: 10 checks, 10 passed, 0 failed")
+
+
+def test_hil_sim_writes_report_trace_and_plot_before_failing(programs, tmp_path, cli_run):
+    src = programs["quintic", "trot"]
+    bad = _copy(src, tmp_path, "t", src.read_bytes().decode("ascii").replace("MOVE_PTABS(10,", "MOVE_PTABS(11,"))
+    rep, npz, png = tmp_path / "r.json", tmp_path / "t.npz", tmp_path / "p.png"
+    r = cli_run("hil", "sim", bad, "--report", rep, "--trace", npz, "--plot", png)
+    assert r.returncode == 1
+    data = json.loads(rep.read_text())
+    assert data["passed"] is False
+    seg = next(c for c in data["checks"] if c["name"] == "segment_ends")
+    assert seg["passed"] is False and "1 tick late" in seg["detail"] and seg["axis"] == 0
+    tr = Trace.load(str(npz))
+    assert tr.dpos.shape[1] == 8 and tr.ticks.size == data["trace"]["ticks"]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 50_000
+
+
+def test_the_plot_is_byte_identical_across_runs(programs, tmp_path, cli_run):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    for p in (a, b):
+        assert cli_run("hil", "sim", programs["cubic", "single-leg"], "--plot", p).returncode == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_console_dash_writes_print_output_exactly_and_the_table_to_stderr(tmp_path, cli_run):
+    prog = tmp_path / "hello.bas"
+    prog.write_text("' hand written\r\nPRINT \"first line\"\r\nx = 2\r\n?x * 21\r\nPRINT \"a\";\"b\"\r\n")
+    r = cli_run("hil", "sim", prog, "--console", "-")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "first line\n42\nab\n"
+    assert "segment_ends  n/a     no pulse table" in r.stderr
+
+
+def test_console_file_gets_one_line_per_print(tmp_path, cli_run):
+    prog = tmp_path / "p.bas"
+    prog.write_text("FOR i = 1 TO 3\n  PRINT i\nNEXT i\n")
+    out = tmp_path / "console.txt"
+    assert cli_run("hil", "sim", prog, "--console", out).returncode == 0
+    assert out.read_text() == "1\n2\n3\n"
+
+
+def test_a_parse_error_is_one_located_line_and_exit_2(tmp_path, cli_run):
+    prog = tmp_path / "bad.bas"
+    prog.write_text("PRINT 1\nWHILE 1\nPRINT 2\n")
+    r = cli_run("hil", "sim", prog)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"zmc-gait: error: {prog}:2:")
+
+
+@pytest.mark.parametrize("what", ["program", "pulses", "inputs"])
+def test_an_unreadable_file_is_exit_2(programs, tmp_path, cli_run, what):
+    args = {"program": [tmp_path / "missing.bas"],
+            "pulses": [programs["quintic", "trot"], "--pulses", tmp_path / "none.csv"],
+            "inputs": [programs["quintic", "trot"], "--inputs", tmp_path / "none.txt"]}[what]
+    r = cli_run("hil", "sim", *args)
+    assert r.returncode == 2 and "cannot read" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_malformed_pulse_table_names_its_line(programs, tmp_path, cli_run):
+    src = programs["quintic", "trot"]
+    prog = _copy(src, tmp_path, "m")
+    csv = tmp_path / "m.pulses.csv"
+    rows = csv.read_text().splitlines()
+    rows[4] = rows[4] + ",x"
+    csv.write_text("\n".join(rows) + "\n")
+    r = cli_run("hil", "sim", prog)
+    assert r.returncode == 2 and "pulse table CSV line 5" in r.stderr
+
+
+def test_without_a_pulse_table_only_the_table_free_checks_run(programs, tmp_path):
+    prog = tmp_path / "alone.bas"
+    shutil.copy(programs["quintic", "trot"], prog)
+    res = simulate_program(prog)
+    assert res.table is None and res.report.passed
+    assert {n for n, _ in res.report.skipped} == {"segment_ends", "closure", "phase", "loop_seam", "foot_path"}
+    assert "n/a" in format_report(res)
+
+
+def test_an_emergency_stop_script_stops_every_axis_within_one_tick(programs, tmp_path, cli_run):
+    script = tmp_path / "estop.txt"
+    script.write_text("# press the emergency stop\n1.2  0  on   # after the gait started\n")
+    r = cli_run("hil", "sim", programs["quintic", "trot"], "--inputs", script, "--report", tmp_path / "r.json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    checks = {c["name"]: c for c in json.loads((tmp_path / "r.json").read_text())["checks"]}
+    assert checks["estop"]["passed"] and "on at tick 1200: RAPIDSTOP at tick 1200" in checks["estop"]["detail"]
+    assert "RAPIDSTOP at tick 1200" in checks["completed"]["detail"]
+
+
+def test_hil_group_help_names_it(cli_run):
+    r = cli_run("hil", "--help")
+    assert r.returncode == 0 and "Replay programs hardware-in-the-loop" in r.stdout and "sim" in r.stdout
+
+
+# ----------------------------------------------------------------------------- library pieces
+
+
+def test_inputs_script_accepts_comments_and_on_off():
+    text = "# header\n\n0.5 0 1\n1\t2\tON  # trailing comment\n2.25 1 off\n"
+    assert parse_inputs_script(text) == [(0.5, 0, 1), (1.0, 2, 1), (2.25, 1, 0)]
+
+
+@pytest.mark.parametrize("line, needle", [
+    ("0.5 0", "expected 'time_s input state'"),
+    ("x 0 1", "time 'x' is not a number"),
+    ("-1 0 1", "time must be a finite number >= 0"),
+    ("1 a 1", "input 'a' is not an integer"),
+    ("1 0 maybe", "state must be 0, 1, on or off"),
+])
+def test_inputs_script_errors_name_file_and_line(line, needle):
+    with pytest.raises(ParameterError, match=f"^in.txt:2: {needle}"):
+        parse_inputs_script("# ok\n" + line + "\n", "in.txt")
+
+
+def test_the_manifest_robot_rebuilds_the_robot(programs):
+    manifest = json.loads(companion_paths(programs["quintic", "trot"])[1].read_text())
+    assert robot_from_manifest(manifest["robot"]) == default_robot()
+
+
+def test_the_check_table_detail_column_is_aligned(programs):
+    res = simulate_program(programs["quintic", "single-leg"])
+    lines = format_report(res).splitlines()[:-1]
+    col = lines[0].index("detail")
+    assert all(line[col - 2:col] == "  " and line[col] != " " for line in lines)

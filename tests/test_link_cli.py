@@ -1,0 +1,176 @@
+"""CLI: zmc-gait upload / sim serve / hil serial, exit codes and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import click
+import pytest
+import serial
+from click.testing import CliRunner
+
+from hil.link.commands import serial_command, sim_group, upload_command
+from hil.link.faults import FaultConfig
+from hil.link.server import LinkServer, PtyServer
+
+from link_support import generated, make_sim, small_program, write_generated
+
+
+@click.group()
+def cli() -> None:
+    """Stand-in for cli.main (the lead attaches the same command objects there)."""
+
+
+@cli.group()
+def hil() -> None:
+    pass
+
+
+cli.add_command(upload_command)
+cli.add_command(sim_group)
+hil.add_command(serial_command)
+
+
+def run(*args: str):
+    return CliRunner().invoke(cli, list(args), catch_exceptions=False)
+
+
+def one_line_error(result) -> str:
+    err = result.stderr.strip()
+    assert err.count("\n") == 0 and err.startswith("zmc-gait: error: "), err
+    assert "Traceback" not in result.output
+    return err
+
+
+@pytest.fixture
+def prog(tmp_path):
+    p = tmp_path / "small.bas"
+    p.write_text(small_program(10), newline="")
+    return p
+
+
+def test_upload_ok_and_run(prog):
+    url, ep = make_sim(speed=20.0)
+    r = run("upload", str(prog), "--port", url, "--run", "--timeout", "0.2")
+    assert r.exit_code == 0, r.output
+    assert "committed " + ep.server.committed_sha[:16] in r.stdout and "running" in r.stdout
+    r = run("upload", str(prog), "--port", url, "--quiet")
+    assert r.exit_code == 0 and r.stdout == ""
+
+
+def test_bad_inputs_exit_2_and_change_nothing(tmp_path, prog):
+    url, ep = make_sim()
+    run("upload", str(prog), "--port", url, "--quiet")
+    before = ep.server.committed_sha
+    bad = tmp_path / "bad.bas"
+    bad.write_text("WHILE 1\r\nMOVE(1)\r\n")
+    r = run("upload", str(bad), "--port", url)
+    assert r.exit_code == 2 and "nothing sent" in one_line_error(r)
+    r = run("upload", str(prog), "--port", "/dev/nonexistent-port")
+    assert r.exit_code == 2 and "no such device" in one_line_error(r)
+    r = run("upload", str(tmp_path / "missing.bas"), "--port", url)
+    assert r.exit_code == 2
+    assert ep.server.committed_sha == before
+
+
+def test_busy_port_and_wrong_baud_on_a_pty(prog):
+    server = LinkServer()
+    with PtyServer(server, baud=115200).start() as pty:
+        holder = serial.serial_for_url(pty.device, exclusive=True)
+        try:
+            r = run("upload", str(prog), "--port", pty.device)
+            assert r.exit_code == 2 and "busy" in one_line_error(r)
+        finally:
+            holder.close()
+        r = run("upload", str(prog), "--port", pty.device, "--baud", "9600", "--timeout", "0.1",
+                "--retries", "1")
+        assert r.exit_code == 2 and "no reply" in one_line_error(r)
+        assert server.committed is None
+
+
+def test_cut_cable_exits_nonzero_then_resumes(tmp_path):
+    bas = write_generated(tmp_path)
+    url, ep = make_sim(faults=FaultConfig(cut_after=3000))
+    ep.server.load_program(small_program(2, tag=5))
+    old = ep.server.committed_sha
+    r = run("upload", str(bas), "--port", url, "--timeout", "0.15")
+    assert r.exit_code == 2
+    assert "previous program" in one_line_error(r) and ep.server.committed_sha == old
+    r = run("upload", str(bas), "--port", url, "--timeout", "0.15")
+    assert r.exit_code == 0 and "resumed at byte" in r.stdout
+    assert ep.server.committed == bas.read_bytes()
+
+
+def test_modbus_upload_cli_and_corruption_exit_1(tmp_path):
+    bas = write_generated(tmp_path, "player", "player")
+    url, ep = make_sim(speed=20.0)
+    ep.server.load_program(bas.read_bytes(), autorun=True)
+    r = run("upload", "--modbus", "--port", url, "--baud", "115200", "--pulses",
+            str(tmp_path / "player.pulses.csv"))
+    assert r.exit_code == 0 and "read back equal" in r.stdout, r.output
+    url2, ep2 = make_sim(faults=FaultConfig(regflip=5))
+    ep2.server.load_program(bas.read_bytes(), autorun=True)
+    r = run("upload", str(bas), "--modbus", "--port", url2, "--baud", "115200")
+    assert r.exit_code == 1 and "read-back mismatch" in one_line_error(r)
+
+
+def test_hil_serial_over_a_real_pty_validates_a_generated_trot(tmp_path):
+    bas = write_generated(tmp_path, cycles=2)
+    server = LinkServer(speed=40.0)
+    with PtyServer(server, baud=115200).start() as pty:
+        report = tmp_path / "report.json"
+        r = run("hil", "serial", str(bas), "--port", pty.device, "--seconds", "5", "--report", str(report),
+                "--quiet")
+        assert r.exit_code == 0, r.output
+    rep = json.loads(report.read_text())
+    assert rep["passed"] is True
+    names = [c["name"] for c in rep["checks"]]
+    assert names[0] == "samples_match_replay" and "segment_ends" in names and "closure" in names
+    assert rep["samples"]["count"] > 20 and "tick" in rep["timing"]["alignment"]
+
+
+def test_hil_serial_detects_a_tampered_table(tmp_path):
+    bas = write_generated(tmp_path, cycles=1)
+    csv = tmp_path / "trot.pulses.csv"
+    lines = csv.read_text().splitlines()
+    cells = lines[5].split(",")
+    cells[3] = str(int(cells[3]) + 1)
+    lines[5] = ",".join(cells)
+    csv.write_text("\n".join(lines) + "\n")
+    url, ep = make_sim(speed=40.0)
+    r = run("hil", "serial", str(bas), "--port", url, "--seconds", "4", "--quiet")
+    assert r.exit_code == 1 and "check(s) failed" in one_line_error(r)
+
+
+def test_sim_serve_pty_subprocess(prog):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    code = "from hil.link.commands import sim_group; sim_group(['serve', '--pty', '--baud', '115200'])"
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, env=env)
+    try:
+        device = p.stdout.readline().strip()
+        assert device.startswith("/dev/")
+        r = run("upload", str(prog), "--port", device, "--run", "--timeout", "0.3")
+        assert r.exit_code == 0, r.output
+        r = run("upload", str(prog), "--port", device, "--quiet")
+        assert r.exit_code == 0
+    finally:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, p.stderr.read()
+
+
+def test_sim_serve_usage_errors():
+    r = run("sim", "serve")
+    assert r.exit_code == 2
+    r = run("sim", "serve", "--tcp", "0", "--faults", "nonsense=1")
+    assert r.exit_code == 2 and "unknown fault" in one_line_error(r)

@@ -1,0 +1,87 @@
+"""Modbus RTU path: pymodbus host writes the pulse table, reads it back, sets the start flag;
+the simulated controller answers as slave 1 and runs the resident player program."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from codegen.modbus_map import DEFAULT_MAP as MAP
+from hil.link.client import LinkClient
+from hil.link.errors import ControllerRefusedError, NoReplyError, VerifyError
+from hil.link.faults import FaultConfig
+from hil.link.modbus import read_status, upload_table
+from hil.link.server import LinkServer, PtyServer
+
+from link_support import generated, make_sim
+
+
+def _player_sim(**kw):
+    url, ep = make_sim(speed=kw.pop("speed", 50.0), **kw)
+    ep.server.load_program(generated("player")["bas"], autorun=True)
+    return url, ep
+
+
+def _wait_status(url, want, seconds=10.0, **kw):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        st = read_status(url, **kw)
+        if st["status"] == want:
+            return st
+        time.sleep(0.05)
+    raise AssertionError(f"status never became {want}: {st}")
+
+
+def test_table_written_verified_and_played_by_the_player():
+    url, ep = _player_sim()
+    table = generated("player")["table"]
+    r = upload_table(table.positions, table.dt_ticks, url, baud=115200, cycles=1)
+    assert r.verified and r.started and r.rows == table.rows and r.axes == 8
+    regs = ep.server.c.modbus_regs
+    n = table.positions.size * 2
+    assert np.array_equal(regs[MAP.table_reg:MAP.table_reg + n], MAP.encode_table(table.positions))
+    _wait_status(url, MAP.status_done, baud=115200)
+    with LinkClient(url, timeout=0.2) as link:  # the same port also speaks ZGL/1
+        _tick, pos = link.all_dpos()
+    rest = generated("player")["bas"].split("MOVEABS(")[1].split(")")[0]
+    assert pos == [float(v) for v in rest.split(",")]
+
+
+def test_corrupted_register_write_is_caught_by_read_back():
+    url, ep = _player_sim(faults=FaultConfig(regflip=37))
+    table = generated("player")["table"]
+    with pytest.raises(VerifyError, match=r"read-back mismatch at register \d+ .*start flag not set") as err:
+        upload_table(table.positions, table.dt_ticks, url, baud=115200)
+    assert err.value.exit_code == 1
+    assert int(ep.server.c.modbus_regs[MAP.flag_reg]) == 0
+    assert int(ep.server.c.modbus_regs[MAP.status_reg]) == MAP.status_idle  # the player still waits
+
+
+def test_noisy_line_is_retried_by_pymodbus_and_verifies():
+    url, ep = _player_sim(faults=FaultConfig(drop=0.0005, corrupt=0.0005, seed=4), speed=1.0)
+    table = generated("player")["table"]
+    r = upload_table(table.positions, table.dt_ticks, url, baud=115200, timeout=0.05, retries=8, start=False)
+    assert r.verified and ep.server.modbus.crc_errors + ep.wire.stats["dropped"] > 0
+
+
+def test_busy_player_is_refused_and_unit_that_does_not_answer():
+    url, ep = _player_sim()
+    table = generated("player")["table"]
+    upload_table(table.positions, table.dt_ticks, url, baud=115200, cycles=0)  # plays until stopped
+    _wait_status(url, MAP.status_running, baud=115200)
+    with pytest.raises(ControllerRefusedError, match="busy"):
+        upload_table(table.positions, table.dt_ticks, url, baud=115200)
+    with pytest.raises(NoReplyError, match="unit 7"):
+        upload_table(table.positions, table.dt_ticks, url, baud=115200, unit=7, timeout=0.05, retries=0)
+
+
+def test_modbus_over_a_real_pty():
+    server = LinkServer(speed=50.0)
+    server.load_program(generated("player")["bas"], autorun=True)
+    with PtyServer(server, baud=115200).start() as pty:
+        table = generated("player")["table"]
+        r = upload_table(table.positions, table.dt_ticks, pty.device, baud=115200)
+        assert r.verified
+        _wait_status(pty.device, MAP.status_done, baud=115200)

@@ -1,0 +1,52 @@
+"""`zmc-gait physics` as a user runs it (short walks; in-process except for the exit-code checks)."""
+
+from __future__ import annotations
+
+import json
+
+from click.testing import CliRunner
+
+import cli
+
+
+def invoke(*args):
+    return CliRunner().invoke(cli.main, [str(a) for a in args])
+
+
+def test_physics_json_is_a_list_with_one_object_per_trajectory():
+    r = invoke("physics", "--trajectory", "all", "--seconds", "1", "--format", "json")
+    assert r.exit_code == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert [d["trajectory"] for d in data] == ["quintic", "cycloid", "cubic"]
+    assert all(d["seconds"] == 1.0 and d["paper_mm"] == 50.0 for d in data)
+
+
+def test_physics_friction_option_reaches_the_model():
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "0.5", "--friction", "0.3", "--format", "json")
+    d = json.loads(r.stdout)[0]
+    assert d["friction"] == 0.3 and d["assumptions"]["physics.friction"] == 0.3
+
+
+def test_physics_table_lists_the_assumptions_and_reports_progress_on_stderr():
+    r = invoke("physics", "--trajectory", "quintic", "--seconds", "0.5")
+    assert r.exit_code == 0, r.stderr
+    assert "displacement, mm" in r.stdout and "physics.hip_spacing_mm = 600.0" in r.stdout
+    assert "physics: quintic:" in r.stderr
+
+
+def test_physics_plot_writes_a_png(tmp_path):
+    out = tmp_path / "walk.png"
+    r = invoke("physics", "--trajectory", "all", "--seconds", "1", "--plot", out)
+    assert r.exit_code == 0, r.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_physics_plot_with_a_bad_suffix_is_one_line_and_exit_2(cli_run, tmp_path):
+    r = cli_run("physics", "--seconds", "1", "--plot", tmp_path / "walk.jpg")
+    assert r.returncode == 2 and r.stderr.strip().splitlines()[-1].startswith("zmc-gait: error: plot file")
+    assert not (tmp_path / "walk.jpg").exists()
+
+
+def test_physics_rejects_a_trajectory_outside_the_choices(cli_run):
+    r = cli_run("physics", "--trajectory", "bezier")
+    assert r.returncode == 2 and "bezier" in r.stderr
