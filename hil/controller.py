@@ -68,6 +68,9 @@ _STOP = -2  # the op blocked or ended the task (t.pc set by the op)
 _PTABS, _PTREL, _LINABS, _LINREL, _MDELAY = range(5)
 _MOVE_KIND = {"MOVE_PTABS": _PTABS, "MOVE_PT": _PTREL, "MOVEABS": _LINABS, "MOVE": _LINREL, "MOVE_DELAY": _MDELAY}
 
+#: positions (user units) beyond this are refused (keeps every profile computation finite)
+MAX_POS = 1e15
+
 _DPOS = N.PID["DPOS"]
 _MPOS = N.PID["MPOS"]
 _IDLEP = N.PID["IDLE"]
@@ -150,13 +153,12 @@ class Trace:
 class _Queue:
     """Motion buffer of one base axis."""
 
-    __slots__ = ("key", "pending", "active", "count")
+    __slots__ = ("key", "pending", "active")
 
     def __init__(self, key: int) -> None:
         self.key = key
         self.pending: deque = deque()
         self.active: list | None = None  # [kind, s, end, axes, p0, p1, n, logref, prof]
-        self.count: dict[tuple[int, ...], int] = {}  # pending moves per axes tuple
 
 
 class _Task:
@@ -255,7 +257,7 @@ class SimulatedController:
         n = int(round(seconds / self.servo_period))
         if n < 0:
             raise ValueError("seconds must be >= 0")
-        self._advance_to(self.tick + n, run_mode=False, stop_when_waiting=False)
+        self._guarded(self.tick + n, False, False)
 
     def run(self, seconds: float = 10.0, inputs: list[tuple[float, int, int]] | None = None, *,
             stop_when_waiting: bool = True) -> Trace:
@@ -275,7 +277,7 @@ class SimulatedController:
             self.schedule_inputs(inputs)
         self.start()
         end = self.tick + int(round(seconds / self.servo_period))
-        reason = self._advance_to(end, run_mode=True, stop_when_waiting=stop_when_waiting)
+        reason = self._guarded(end, True, stop_when_waiting)
         tr = self.trace
         tr.stop_reason = reason
         tr.timed_out = reason == "timeout"
@@ -521,7 +523,9 @@ class SimulatedController:
         for pc, ins in enumerate(unit.code):
             try:
                 code.append(self._build_op(ins, pc))
-            except (SyntaxError, RecursionError, MemoryError, ValueError, OverflowError):
+            except BasicError:
+                raise
+            except Exception:  # SyntaxError / RecursionError / MemoryError from Python's compiler
                 raise BasicError(self._program.filename if unit is not None else "<program>", ins.line,
                                  ins.col, "expression too complex") from None
         return code
@@ -607,6 +611,29 @@ class SimulatedController:
             f = self._lam(es, tuple_=True)
             fa = self._lam([ax]) if ax is not None else None
 
+            if fa is None and kind <= _PTREL:
+                queues = self._queues
+                cap = self.buffer_capacity
+
+                def o_ptmove(t, f=f, kind=kind, nxt=nxt, queues=queues, cap=cap, fsum=sum, MAXP=MAX_POS):
+                    # hot path of streamed MOVE_PT / MOVE_PTABS on the task's group (same checks as _op_move)
+                    vals = f(t, t.L)
+                    group = t.group
+                    pv = vals[1:]
+                    k = len(pv)
+                    ni = round(vals[0])
+                    if ni < 1 or k > len(group) or not (fsum(pv) == fsum(pv)) or max(map(abs, pv)) > MAXP:
+                        return C._op_move(t, kind, vals, None, nxt)  # reports the error
+                    spec = (kind, group if k == len(group) else group[:k], pv, ni)
+                    if C._latched:
+                        return nxt
+                    q = queues.get(spec[1][0])
+                    if q is None or len(q.pending) >= cap or q.active is None:
+                        return C._op_move(t, kind, vals, None, nxt)
+                    q.pending.append(spec)
+                    return nxt
+                return o_ptmove
+
             def o_move(t, f=f, fa=fa, kind=kind, nxt=nxt):
                 vals = f(t, t.L)
                 axis = None if fa is None else fa(t, t.L)
@@ -657,7 +684,8 @@ class SimulatedController:
                 j = int(i)
                 if not 0 <= j < n:
                     raise BasicRuntimeError(f"TABLE index {j} out of range 0..{n - 1}")
-                table[j] = v
+                with np.errstate(over="ignore", invalid="ignore"):
+                    table[j] = v
                 return nxt
             return o_tab
 
@@ -672,7 +700,8 @@ class SimulatedController:
                 k = len(vals) - 1
                 if not (0 <= j and j + k <= n):
                     raise BasicRuntimeError(f"TABLE({j}, ...) writes {k} values beyond 0..{n - 1}")
-                table[j:j + k] = vals[1:]
+                with np.errstate(over="ignore", invalid="ignore"):
+                    table[j:j + k] = vals[1:]
                 return nxt
             return o_fill
 
@@ -910,6 +939,8 @@ class SimulatedController:
             raise BasicRuntimeError(f"axis {ax} out of range 0..{self.axes - 1}")
         v = float(v)
         if pid == _DPOS or pid == _MPOS:
+            if not -MAX_POS <= v <= MAX_POS:
+                raise BasicRuntimeError(f"position {format_number(v)} out of range +-{MAX_POS:g}")
             if self._owner[ax] is not None:
                 raise BasicRuntimeError(f"cannot set {N.PARAM_BY_ID[pid].name} of axis {ax} while it moves")
             self._pos[ax] = v
@@ -948,13 +979,16 @@ class SimulatedController:
             group = t.group
         if kind <= _PTREL:
             n = vals[0]
-            ni = int(round(n))
+            ni = round(n)
             if ni < 1:
                 raise BasicRuntimeError(f"MOVE_PT tick count must be >= 1, got {format_number(n)}")
             vals = vals[1:]
             k = len(vals)
             if k > len(group):
                 raise BasicRuntimeError(f"{k} values for a group of {len(group)} axes")
+            for v in vals:
+                if not -MAX_POS <= v <= MAX_POS:
+                    raise BasicRuntimeError(f"position {format_number(v)} out of range +-{MAX_POS:g}")
             spec = (kind, group if k == len(group) else group[:k], vals, ni)
         elif kind == _MDELAY:
             ni = int(round(vals[0] * 1e-3 / self.servo_period))
@@ -967,6 +1001,9 @@ class SimulatedController:
             k = len(vals)
             if k > len(group):
                 raise BasicRuntimeError(f"{k} values for a group of {len(group)} axes")
+            for v in vals:
+                if not -MAX_POS <= v <= MAX_POS:
+                    raise BasicRuntimeError(f"position {format_number(v)} out of range +-{MAX_POS:g}")
             b = group[0]
             sp = self._par[_SPEED][b]
             if not sp > 0:
@@ -991,8 +1028,6 @@ class SimulatedController:
 
     def _enqueue(self, q: _Queue, spec: tuple) -> None:
         q.pending.append(spec)
-        axes = spec[1]
-        q.count[axes] = q.count.get(axes, 0) + 1
         if q.active is None:
             self._start_next(q, self.tick)
 
@@ -1013,7 +1048,6 @@ class SimulatedController:
                     self._blocked_qs.append(q)
                 return
             q.pending.popleft()
-            q.count[spec[1]] -= 1
             if q in self._blocked_qs:
                 self._blocked_qs.remove(q)
             self._activate(q, spec, s)
@@ -1045,10 +1079,8 @@ class SimulatedController:
                 p1 = [float(v) for v in vals]
             else:
                 p1 = [p + float(d) for p, d in zip(p0, vals)]
-            dist = math.sqrt(sum((b - a) ** 2 for a, b in zip(p0, p1)))
-            if dist == 0.0 or not math.isfinite(dist):
-                if not math.isfinite(dist):
-                    raise BasicRuntimeError("move distance is not finite")
+            dist = math.sqrt(sum((b - a) * (b - a) for a, b in zip(p0, p1)))
+            if dist == 0.0:
                 return  # nothing to do; the next move starts at once
             prof = _trapezoid(dist, *extra, self.servo_period)
             n = prof[-1]
@@ -1092,7 +1124,6 @@ class SimulatedController:
                     # PT segment followed by a PT segment on the same axes: chain without releasing them
                     pend.popleft()
                     axes = seg[3]
-                    q.count[spec[1]] -= 1
                     p0 = seg[5]
                     p1 = spec[2] if spec[0] == _PTABS else [a + float(d) for a, d in zip(p0, spec[2])]
                     n = spec[3]
@@ -1154,7 +1185,6 @@ class SimulatedController:
 
     def _clear_pending(self, q: _Queue) -> None:
         q.pending.clear()
-        q.count.clear()
         if q in self._blocked_qs:
             self._blocked_qs.remove(q)
 
@@ -1196,10 +1226,9 @@ class SimulatedController:
         if self._owner[a] is not None:
             return False
         for q in self._queues.values():
-            if q.pending:
-                for axes, c in q.count.items():
-                    if c and a in axes:
-                        return False
+            for spec in q.pending:
+                if a in spec[1]:
+                    return False
         return True
 
     def _group_idle(self, group: tuple[int, ...]) -> bool:
@@ -1208,9 +1237,10 @@ class SimulatedController:
             if own[a] is not None:
                 return False
         for q in self._queues.values():
-            if q.pending:
-                for axes, c in q.count.items():
-                    if c and any(a in axes for a in group):
+            for spec in q.pending:
+                axes = spec[1]
+                for a in group:
+                    if a in axes:
                         return False
         return True
 
@@ -1306,10 +1336,23 @@ class SimulatedController:
 
     def _run_tasks(self, blocked_only: bool = False) -> None:
         budget = self.statements_per_tick
+        cap = self.buffer_capacity
         for t in self._order:
             st = t.state
             if st != _READY:
-                if st == _DEAD or not self._wake_ready(t):
+                if st == _BUF:  # hot path of streamed moves
+                    stash = t.stash
+                    if stash is not None:
+                        q = t.queue
+                        if len(q.pending) >= cap:
+                            continue
+                        if not self._latched:
+                            q.pending.append(stash)
+                            if q.active is None:
+                                self._start_next(q, self.tick)
+                        t.stash = None
+                    t.state = _READY
+                elif st == _DEAD or not self._wake_ready(t):
                     continue
             elif blocked_only:
                 continue
@@ -1376,7 +1419,19 @@ class SimulatedController:
             ev = tick + 1
         return ev
 
+    def _guarded(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
+        """:meth:`_advance_to` with any unexpected exception reported as a BasicError."""
+        try:
+            return self._advance_to(end, run_mode, stop_when_waiting)
+        except BasicError:
+            raise
+        except Exception as exc:  # pragma: no cover - defensive: never leak a traceback to callers
+            self._kill_all_tasks()
+            raise BasicError(self._program.filename, 1, 1,
+                             f"simulator error at tick {self.tick}: {type(exc).__name__}: {exc}") from exc
+
     def _advance_to(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
+        self._execs += 1  # the host may have changed TABLE / MODBUS_REG / inputs since the last call
         while True:
             if self._recheck and self._ran_tick == self.tick:
                 # an external change (set_input, online command) at a boundary the tasks already ran:
@@ -1442,8 +1497,13 @@ class SimulatedController:
             tot = int(Le.sum())
             if tot == 0:
                 continue
-            P0 = np.asarray(log[3], dtype=np.float64)
             P1 = np.asarray(log[4], dtype=np.float64)
+            p0s, p1s = log[3], log[4]
+            P0 = np.empty_like(P1)
+            P0[1:] = P1[:-1]
+            P0[0] = p0s[0]
+            for i in [i for i in range(1, len(p0s)) if p0s[i] is not p1s[i - 1]]:
+                P0[i] = p0s[i]  # not chained to the previous segment of this log
             n0 = int(Nn[0])
             if bool((Le == n0).all()) and bool((Nn == n0).all()):
                 # common case: whole segments of one length; broadcast instead of gathering
@@ -1478,8 +1538,14 @@ class SimulatedController:
             cols = np.asarray(axes, dtype=np.int64)
             arr[(s + j)[:, None], cols[None, :]] = vals
             mask[(s + j)[:, None], cols[None, :]] = True
-        if mask.all():
+        row_all = mask.all(axis=1)
+        if row_all.all():
             dpos = arr
+        elif np.array_equal(row_all, mask.any(axis=1)):
+            # every row is either fully set or fully unset: forward-fill whole rows
+            ridx = np.where(row_all, np.arange(rows, dtype=np.int64), 0)
+            np.maximum.accumulate(ridx, out=ridx)
+            dpos = arr[ridx]
         else:
             # forward fill: every unset cell holds the last set value of its axis
             idx = np.where(mask, np.arange(0, rows * nax, nax, dtype=np.int64)[:, None], 0)
@@ -1528,7 +1594,8 @@ def _trapezoid(dist: float, speed: float, accel: float, decel: float, ts: float)
     t_d = 0.0 if math.isinf(d) else vp / d
     T = t_a + t_c + t_d
     s_a = 0.0 if math.isinf(a) else 0.5 * a * t_a * t_a
-    n = max(1, int(math.ceil(T / ts - 1e-9)))
+    x = T / ts - 1e-9
+    n = max(1, int(math.ceil(x))) if x < 2.0 ** 62 else 2 ** 62  # absurd profiles never end
     return (ts, a, d, vp, t_a, t_c, t_d, T, dist, s_a, n)
 
 

@@ -118,3 +118,24 @@ def test_no_fault_sequence_commits_a_different_program(drop, corrupt, duplicate,
     finally:
         server_mod.Staging.put = real_put
         ep.stop()
+
+
+def test_a_frame_that_never_gets_through_exhausts_its_retries(monkeypatch):
+    from hil.link.errors import RetriesExhaustedError
+    from hil.link.protocol import ErrorCode
+
+    url, ep = make_sim()
+    old = small_program(2, tag=4)
+    ep.server.load_program(old)
+    real = server_mod.LinkServer._data
+
+    def data(self, fr):  # the frame at offset 0 always arrives damaged
+        if fr.rest.startswith(b"0 "):
+            self.stats["bad_frames"] += 1
+            return self._nak(ErrorCode.BAD_FRAME, 0)
+        return real(self, fr)
+
+    monkeypatch.setattr(server_mod.LinkServer, "_data", data)
+    with pytest.raises(RetriesExhaustedError, match=r"not acknowledged after 4 retries .*previous program") as err:
+        upload(small_program(20), url, timeout=0.05, retries=4)
+    assert err.value.exit_code == 1 and ep.server.committed == old.encode()

@@ -85,3 +85,14 @@ def test_modbus_over_a_real_pty():
         r = upload_table(table.positions, table.dt_ticks, pty.device, baud=115200)
         assert r.verified
         _wait_status(pty.device, MAP.status_done, baud=115200)
+
+
+def test_modbus_over_tcp_loopback():
+    from hil.link.server import TcpServer
+
+    server = LinkServer(speed=50.0)
+    server.load_program(generated("player")["bas"], autorun=True)
+    with TcpServer(server, port=0).start() as tcp:
+        table = generated("player")["table"]
+        r = upload_table(table.positions, table.dt_ticks, f"socket://127.0.0.1:{tcp.port}", baud=115200)
+        assert r.verified and r.started

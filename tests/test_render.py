@@ -363,7 +363,8 @@ def test_player_map_defaults_are_the_documented_layout():
     assert m.address(3, 2, 8) == 16 + 2 * (3 * 8 + 2)
 
 
-@given(st.lists(st.integers(-(2**31), 2**31 - 1), min_size=8, max_size=8 * 20).filter(lambda v: len(v) % 8 == 0))
+@given(st.integers(1, 20).flatmap(lambda rows: st.lists(st.integers(-(2**31), 2**31 - 1),
+                                                         min_size=8 * rows, max_size=8 * rows)))
 def test_modbus_table_encoding_round_trips_low_word_first(values):
     p = np.array(values, dtype=np.int64).reshape(-1, 8)
     regs = DEFAULT_MAP.encode_table(p)

@@ -144,7 +144,6 @@ class LinkClient:
         self.ser: serial.SerialBase | None = None
         self._split = LineSplitter()
         self._tag = int.from_bytes(os.urandom(2), "big") or 1
-        self._wire_free = 0.0
         self.wire_bytes = 0
         self.bad_frames = 0
         self.last_rx = 0.0
@@ -176,8 +175,6 @@ class LinkClient:
 
     def _write(self, data: bytes) -> None:
         assert self.ser is not None
-        now = time.monotonic()
-        self._wire_free = max(self._wire_free, now) + len(data) * self.byte_time
         self.wire_bytes += len(data)
         try:
             self.ser.write(data)

@@ -87,12 +87,36 @@ def _chunks(blocks: list[tuple[int, list[int]]], size: int) -> list[tuple[int, l
     return out
 
 
+def _client_class():
+    import array
+    import fcntl
+    import termios
+
+    from pymodbus.client import ModbusSerialClient
+
+    class _Client(ModbusSerialClient):
+        """pymodbus's serial client; for socket-backed pyserial URLs (``socket://``) it asks the
+        socket how many bytes wait (FIONREAD) instead of pyserial's 0-or-1 ``in_waiting``, which
+        would make pymodbus read byte by byte."""
+
+        def _in_waiting(self):  # noqa: D401 - pymodbus hook
+            sock = getattr(self.socket, "_socket", None)
+            if sock is not None:
+                buf = array.array("i", [0])
+                fcntl.ioctl(sock.fileno(), termios.FIONREAD, buf)
+                return int(buf[0])
+            return super()._in_waiting()
+
+    return _Client
+
+
 class _Bus:
     """Thin wrapper: pymodbus client calls turned into our one-line errors."""
 
     def __init__(self, port_url: str, baud: int, unit: int, timeout: float, retries: int) -> None:
-        from pymodbus.client import ModbusSerialClient
         from pymodbus.framer import FramerType
+
+        ModbusSerialClient = _client_class()
 
         open_port(port_url, baud).close()  # unknown / busy port: our one-line PortError
         logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
