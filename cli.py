@@ -447,6 +447,46 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
     click.echo(phys.results_json(results) if fmt == "json" else phys.format_table(results, params), nl=False)
 
 
+# ----------------------------------------------------------------------------- run (the main job)
+
+
+@main.command("run")
+@click.argument("outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("out"), required=False)
+@trajectory_options()
+@click.option("--cycles", type=click.IntRange(min=1), default=10, show_default=True,
+              help="Gait cycles of the generated program.")
+@click.option("--physics-seconds", type=FLOAT, default=10.0, show_default=True,
+              help="Simulated walking time of the MuJoCo check, s.")
+@robot_option
+def run_command(outdir: Path, kind: str, cycles: int, physics_seconds: float, robot_file: Path | None,
+                **kw: Any) -> None:
+    """The whole job on one robot, into OUTDIR (default: out/).
+
+    \b
+    1. compare   metrics of the three trajectories (compare.txt, compare.json)
+    2. plot      the paper's figure families (fig-*.png)
+    3. generate  the trot program of --trajectory (trot.bas, .pulses.csv, .manifest.json)
+    4. hil sim   replay on the simulated ZMC432, validate every tick (trot.report.json, trot.replay.png)
+    5. physics   MuJoCo walk of the three trajectories (physics.txt, physics.json, physics.png)
+
+    Exit 0 when every stage passes, 1 when a check fails, 2 on bad input.
+    """
+    from codegen.errors import ValidationFailed
+    from codegen.gait import get_gait
+    from codegen.robot import load_robot
+    from hil.job import run_job
+
+    r = load_robot(robot_file)
+    params = pop_trajectory_params(kw, r, get_gait("trot").duty)
+    result = run_job(r, outdir, params, kind=kind, cycles=cycles, physics_seconds=physics_seconds,
+                     progress=lambda line: click.echo(f"zmc-gait run: {line}", err=True))
+    click.echo(result.summary(), nl=False)
+    click.echo(f"outputs in {outdir}/")
+    if not result.passed:
+        failed = [s.name for s in result.stages if not s.passed]
+        raise ValidationFailed(f"run: stage(s) failed: {', '.join(failed)}")
+
+
 _NO_ARGS_IS_HELP = getattr(click.exceptions, "NoArgsIsHelpError", None) or getattr(
     click.exceptions, "NoArgsIsHelp", click.exceptions.UsageError)
 
