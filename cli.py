@@ -395,6 +395,13 @@ def hil_sim(program: Path, pulses_file: Path | None, seconds: float, robot_file:
         raise ValidationFailed(f"hil sim {program.name}: {len(failed)} of {len(result.report.checks)} "
                                f"checks failed: {', '.join(failed)}")
 
+# serial link commands live with the link (hil/link/commands.py); attach them here
+from hil.link.commands import serial_command, sim_group, upload_command  # noqa: E402
+
+main.add_command(upload_command)
+main.add_command(sim_group)
+hil_group.add_command(serial_command)
+
 # ----------------------------------------------------------------------------- physics
 # (MuJoCo check: see codegen.physics)
 

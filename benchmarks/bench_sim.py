@@ -89,21 +89,28 @@ def baseline(vals: np.ndarray) -> float:
     return t1 - t0
 
 
-def bench(source: str, seconds: float, repeats: int) -> tuple[float, float, float]:
-    """(best load s, best run s incl. trace, simulated s) over ``repeats`` runs."""
-    best_load = best_run = math.inf
+def bench(source: str, seconds: float, repeats: int) -> tuple[float, float, float, float, float, str]:
+    """Best load s, best run s (wall, incl. trace), median run s, best run CPU s, simulated s, stop reason."""
+    best_load = best_run = best_cpu = math.inf
+    runs = []
     sim_s = 0.0
+    reason = ""
     for _ in range(repeats):
         c = SimulatedController(axes=AXES, servo_period=0.001)
         t0 = time.perf_counter()
         c.load(source, "bench.bas")
         t1 = time.perf_counter()
+        p1 = time.process_time()
         tr = c.run(seconds=seconds)
         t2 = time.perf_counter()
+        p2 = time.process_time()
         best_load = min(best_load, t1 - t0)
         best_run = min(best_run, t2 - t1)
+        best_cpu = min(best_cpu, p2 - p1)
+        runs.append(t2 - t1)
         sim_s = (tr.ticks[-1]) * tr.servo_period
-    return best_load, best_run, sim_s
+        reason = tr.stop_reason
+    return best_load, best_run, sorted(runs)[len(runs) // 2], best_cpu, sim_s, reason
 
 
 def main(argv: list[str]) -> int:
@@ -114,14 +121,15 @@ def main(argv: list[str]) -> int:
     else:
         src = synthetic_program()
         name = "synthetic trot (1000 x MOVE_PTABS(10, ...), 8 axes, 1 ms)"
-    repeats = 7
-    load_s, run_s, sim_s = bench(src, seconds=12.0, repeats=repeats)
+    repeats = 15
+    load_s, run_s, med_s, cpu_s, sim_s, reason = bench(src, seconds=12.0, repeats=repeats)
     base_s = min(baseline(table_values()) for _ in range(repeats))
     print(f"program:              {name}")
-    print(f"simulated time:       {sim_s:.3f} s ({int(round(sim_s / 0.001))} ticks)")
+    print(f"simulated time:       {sim_s:.3f} s ({int(round(sim_s / 0.001))} ticks, stop: {reason})")
     print(f"load (parse+compile): {load_s * 1e3:.2f} ms (best of {repeats})")
-    print(f"run + trace:          {run_s * 1e3:.2f} ms (best of {repeats})")
-    print(f"speed:                {sim_s / run_s:,.0f}x real time (run), "
+    print(f"run + trace:          {run_s * 1e3:.2f} ms best, {med_s * 1e3:.2f} ms median, "
+          f"{cpu_s * 1e3:.2f} ms CPU (of {repeats})")
+    print(f"speed:                {sim_s / run_s:,.0f}x real time (best run), {sim_s / med_s:,.0f}x (median), "
           f"{sim_s / (run_s + load_s):,.0f}x including load")
     print(f"numpy baseline:       {base_s * 1e3:.3f} ms ({sim_s / base_s:,.0f}x real time)")
     return 0

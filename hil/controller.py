@@ -68,6 +68,9 @@ _STOP = -2  # the op blocked or ended the task (t.pc set by the op)
 _PTABS, _PTREL, _LINABS, _LINREL, _MDELAY = range(5)
 _MOVE_KIND = {"MOVE_PTABS": _PTABS, "MOVE_PT": _PTREL, "MOVEABS": _LINABS, "MOVE": _LINREL, "MOVE_DELAY": _MDELAY}
 
+#: helpers whose presence in a condition means it reads more than digital I/O
+_NON_IO = ("G[", "L[", "_TM", "_tab", "_mreg", "_mlong", "_par", "_ag", "_dpos", "_idle", "t.")
+
 #: positions (user units) beyond this are refused (keeps every profile computation finite)
 MAX_POS = 1e15
 
@@ -163,7 +166,7 @@ class _Queue:
 
 class _Task:
     __slots__ = ("id", "code", "pc", "L", "unit", "stack", "group", "base", "state", "wake", "queue",
-                 "stash", "cond", "cond_dep", "online")
+                 "stash", "cond", "cond_dep", "cond_io", "kf_io", "online")
 
     def __init__(self, tid: int, code: list, unit: Unit, L: list, group: tuple[int, ...]) -> None:
         self.id = tid
@@ -180,6 +183,8 @@ class _Task:
         self.stash: tuple | None = None
         self.cond: Callable | None = None
         self.cond_dep = 0
+        self.cond_io = False  # WAIT UNTIL condition reads only IN/OP and constants
+        self.kf_io = -1  # I/O version at which the condition was last found false
         self.online = False
 
 
@@ -315,6 +320,7 @@ class SimulatedController:
             raise BasicError("<online>", 1, 1, "command not allowed online (it would block)")
         self._trace_cache = None
         self._recheck = True
+        self._io_version += 1
         return "\n".join(self._online_out)
 
     def set_input(self, n: int, state: int) -> None:
@@ -323,6 +329,7 @@ class SimulatedController:
             raise ValueError(f"input {n} out of range 0..{self.n_inputs - 1}")
         self.inputs[n] = 1 if state else 0
         self._recheck = True
+        self._io_version += 1
 
     def schedule_inputs(self, inputs: list[tuple[float, int, int]]) -> None:
         """Schedule ``(time_s, input_no, state)`` input changes (absolute simulated time)."""
@@ -371,6 +378,7 @@ class SimulatedController:
         self._ran_tick = -1
         self._recheck = False
         self._execs = 0
+        self._io_version = 0
         self._version = 0
         self._trace_cache: tuple | None = None
         self.console: list[str] = []
@@ -793,14 +801,18 @@ class SimulatedController:
             e = a[0]
             f = self._lam([e])
 
-            def o_wuntil(t, f=f, dep=e.dep, nxt=nxt):
+            io_only = e.dep == 0 and not any(k in e.src for k in _NON_IO)
+
+            def o_wuntil(t, f=f, dep=e.dep, io_only=io_only, nxt=nxt):
                 t.pc = nxt
                 if f(t, t.L):
                     return nxt
                 t.state = _UNTIL
                 t.cond = f
                 t.cond_dep = dep
+                t.cond_io = io_only
                 t.wake = -1
+                t.kf_io = C._io_version
                 return _STOP
             return o_wuntil
 
@@ -970,6 +982,7 @@ class SimulatedController:
         if not 0 <= j < self.n_outputs:
             raise BasicRuntimeError(f"OP({j}) out of range 0..{self.n_outputs - 1}")
         self.outputs[j] = 1 if v else 0
+        self._io_version += 1
 
     # -- motion ----------------------------------------------------------------------------------
     def _op_move(self, t: _Task, kind: int, vals: tuple, axis: float | None, nxt: int) -> int:
@@ -1326,6 +1339,7 @@ class SimulatedController:
                 raise err from None
             if not ok:
                 t.wake = self._execs  # known false until another statement runs
+                t.kf_io = self._io_version  # (I/O-only conditions: until an input or output changes)
                 return False
             t.cond = None
         elif st == _LOADED:
@@ -1352,7 +1366,9 @@ class SimulatedController:
                                 self._start_next(q, self.tick)
                         t.stash = None
                     t.state = _READY
-                elif st == _DEAD or not self._wake_ready(t):
+                elif st == _DEAD or (st == _UNTIL and t.cond_io and t.kf_io == self._io_version):
+                    continue
+                elif not self._wake_ready(t):
                     continue
             elif blocked_only:
                 continue
@@ -1365,7 +1381,9 @@ class SimulatedController:
             _, n, st = ev[i]
             self.inputs[n] = st
             i += 1
-        self._in_idx = i
+        if i != self._in_idx:
+            self._in_idx = i
+            self._io_version += 1
 
     def _next_event(self, run_mode: bool) -> int | None:
         """Earliest boundary after the current one at which something can happen (None: nothing will)."""
@@ -1397,8 +1415,8 @@ class SimulatedController:
             elif st == _UNTIL:
                 if t.cond_dep >= 2:
                     return tick + 1
-                if t.wake == self._execs and t.cond_dep == 0:
-                    continue  # evaluated false at this boundary and nothing ran since
+                if t.cond_dep == 0 and (t.wake == self._execs or (t.cond_io and t.kf_io == self._io_version)):
+                    continue  # known false: nothing it depends on changed since it was evaluated
                 try:
                     ok = t.cond(t, t.L)
                 except Exception:
@@ -1432,6 +1450,7 @@ class SimulatedController:
 
     def _advance_to(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
         self._execs += 1  # the host may have changed TABLE / MODBUS_REG / inputs since the last call
+        self._io_version += 1
         while True:
             if self._recheck and self._ran_tick == self.tick:
                 # an external change (set_input, online command) at a boundary the tasks already ran:
