@@ -630,14 +630,21 @@ class SimulatedController:
                     pv = vals[1:]
                     k = len(pv)
                     ni = round(vals[0])
-                    if ni < 1 or k > len(group) or not (fsum(pv) == fsum(pv)) or max(map(abs, pv)) > MAXP:
+                    sp = fsum(pv)  # NaN check (NaN propagates through the sum)
+                    if ni < 1 or k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
                         return C._op_move(t, kind, vals, None, nxt)  # reports the error
                     spec = (kind, group if k == len(group) else group[:k], pv, ni)
                     if C._latched:
                         return nxt
                     q = queues.get(spec[1][0])
-                    if q is None or len(q.pending) >= cap or q.active is None:
+                    if q is None or q.active is None or t.online:
                         return C._op_move(t, kind, vals, None, nxt)
+                    if len(q.pending) >= cap:  # full buffer: block until a slot frees
+                        t.state = _BUF
+                        t.stash = spec
+                        t.queue = q
+                        t.pc = nxt
+                        return _STOP
                     q.pending.append(spec)
                     return nxt
                 return o_ptmove
@@ -929,6 +936,9 @@ class SimulatedController:
                     raise BasicRuntimeError(f"DATUM mode {mode} is not supported")
                 return nxt
             return o_datum
+
+        if op == "nop":
+            return lambda t, nxt=nxt: nxt
 
         raise BasicError(self._program.filename, ins.line, ins.col, f"internal: unknown op {op}")  # pragma: no cover
 

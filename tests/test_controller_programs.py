@@ -283,3 +283,22 @@ def test_runtime_error_names_the_statement_in_a_sub():
     with pytest.raises(BasicError) as ei:
         c.run(1)
     assert (ei.value.line, ei.value.col) == (3, 3)
+
+
+def test_vendor_style_setup_lines_are_accepted():
+    src = (
+        "TRIGGER\n"
+        "BASE(0, 1)\n"
+        "ATYPE = 1, 1 : UNITS = 100, 100 : SRAMP = 20, 20\n"
+        "FWD_IN = -1, -1 : REV_IN = -1, -1 : DATUM_IN = -1, -1\n"
+        "FS_LIMIT = 1000, 1000 : RS_LIMIT = -1000, -1000 : MAX_SPEED = 500000, 500000\n"
+        "DPOS = 0, 0 : MPOS = 0, 0\n"
+        "?ATYPE(1), FWD_IN(0), SRAMP AXIS(1), MPOS(0)\n"
+    )
+    assert run(src)[1].console == ["1\t-1\t20\t0"]
+
+
+def test_wait_loaded_returns_when_the_buffer_is_empty():
+    src = "BASE(0)\nMOVE_PT(10, 1)\nMOVE_PT(10, 1)\nMOVE_PT(10, 1)\nWAIT LOADED\nPRINT IDLE(0)\n"
+    _, tr = run(src)
+    assert tr.console == ["0"] and tr.console_ticks == [20]  # last move started, still running

@@ -872,6 +872,8 @@ class _Compiler:
                 self.emit(st, "cancel", es[0] if es else None, ax)
             elif name == "DATUM":
                 self.emit(st, "datum", es[0], ax)
+            elif name == "TRIGGER":
+                self.emit(st, "nop")
             return
         if name in N.AXIS_PARAMS or name in N.FUNCTIONS or name in N.STATE_FUNCTIONS:
             raise self.err(ref, f"{name} is a value, not a command (use ?{name} to print it)")

@@ -76,6 +76,13 @@ _PARAM_LIST = [
     ("FS_LIMIT", True, 0, 2.0e9, "forward soft limit (stored, not enforced)"),
     ("RS_LIMIT", True, 0, -2.0e9, "reverse soft limit (stored, not enforced)"),
     ("AXIS_ENABLE", True, 0, 1.0, "axis enable (stored)"),
+    ("FASTDEC", True, 0, 0.0, "fast deceleration, units/s^2 (stored; stops are instantaneous)"),
+    ("MAX_SPEED", True, 0, 2.0e6, "pulse rate limit, pulses/s (stored, not enforced)"),
+    ("DATUM_IN", True, 0, -1.0, "home input number (stored)"),
+    ("FWD_IN", True, 0, -1.0, "forward limit input number (stored)"),
+    ("REV_IN", True, 0, -1.0, "reverse limit input number (stored)"),
+    ("ALM_IN", True, 0, -1.0, "alarm input number (stored)"),
+    ("INVERT_STEP", True, 0, 0.0, "pulse output mode (stored)"),
     ("DPOS", True, 2, 0.0, "demand position, units"),
     ("MPOS", True, 2, 0.0, "measured position, units (= DPOS, ideal axis)"),
     ("IDLE", False, 1, 0.0, "-1 when the axis has no current or buffered move, else 0"),
@@ -101,6 +108,7 @@ COMMANDS: dict[str, tuple[int, int, bool]] = {
     "CANCEL": (0, 1, True),
     "DATUM": (1, 1, True),
     "TABLE": (2, 100_000, False),
+    "TRIGGER": (0, 0, False),
 }
 
 MOVE_COMMANDS = ("MOVE", "MOVEABS", "MOVE_PT", "MOVE_PTABS", "MOVE_DELAY")
