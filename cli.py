@@ -348,7 +348,8 @@ def hil_group() -> None:
 @click.argument("program", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--pulses", "pulses_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Pulse table CSV. Default: NAME.pulses.csv beside PROGRAM, if present.")
-@click.option("--seconds", type=FLOAT, default=10.0, show_default=True, help="Simulated time limit, s.")
+@click.option("--seconds", type=FLOAT, default=None,
+              help="Simulated time limit, s. Default: 10, or the manifest's cycles plus 10 s when longer.")
 @robot_option
 @click.option("--inputs", "inputs_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Input changes, one 'time_s input state' per line ('#' comments).")
@@ -361,7 +362,7 @@ def hil_group() -> None:
 @click.option("--console", "console_file", default=None,
               help="Write the program's PRINT output, one line per PRINT, to FILE or - (stdout; "
                    "the check table then goes to stderr).")
-def hil_sim(program: Path, pulses_file: Path | None, seconds: float, robot_file: Path | None,
+def hil_sim(program: Path, pulses_file: Path | None, seconds: float | None, robot_file: Path | None,
             inputs_file: Path | None, trace_file: Path | None, report_file: Path | None,
             plot_file: Path | None, console_file: str | None) -> None:
     """Run PROGRAM.bas on the simulated ZMC432 and validate every servo tick.

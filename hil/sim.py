@@ -44,6 +44,8 @@ from hil.validate import Check, Plan, Report, Tolerances, plan_from_manifest, va
 
 #: Seconds of simulated time ``hil sim`` runs by default.
 DEFAULT_SECONDS = 10.0
+#: Seconds added to a program's cycles for its moves to and from rest when ``seconds`` is derived.
+MARGIN_SECONDS = 10.0
 
 
 @dataclass(frozen=True)
@@ -235,7 +237,7 @@ def _estop_check(trace: Any, k: int, estop_input: int) -> Check:
 def simulate_program(
     path: str | Path,
     pulses_path: str | Path | None = None,
-    seconds: float = DEFAULT_SECONDS,
+    seconds: float | None = None,
     robot: Robot | None = None,
     inputs_script: str | Path | None = None,
     *,
@@ -243,6 +245,10 @@ def simulate_program(
     tolerances: Tolerances = Tolerances(),
 ) -> SimResult:
     """Run a ``.bas`` program on the simulated ZMC432 for at most ``seconds`` and validate its trace.
+
+    ``seconds`` None: :data:`DEFAULT_SECONDS`, or, when the manifest says the
+    program plays N cycles, N cycles plus :data:`MARGIN_SECONDS` for the moves
+    to and from rest, whichever is longer.
 
     ``pulses_path`` defaults to ``NAME.pulses.csv`` beside the program (if it
     exists; with no table only the checks that need none run), the manifest to
@@ -256,7 +262,7 @@ def simulate_program(
     from hil.zbasic import BasicError
 
     program = Path(path)
-    if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
+    if seconds is not None and not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
         raise ParameterError(f"seconds must be > 0, got {seconds!r}")
     source = _read_text(program, "program")
     default_pulses, default_manifest = companion_paths(program)
@@ -289,6 +295,11 @@ def simulate_program(
         raise ParameterError(f"manifest {mpath}: inputs.cycles must be an integer >= 0, got {cycles!r}")
     plan = plan_from_manifest(manifest) if manifest and table is not None else None
     resident = template == "player"
+
+    if seconds is None:
+        seconds = DEFAULT_SECONDS
+        if table is not None and cycles:
+            seconds = max(seconds, cycles * table.cycle_ticks * table.servo_period + MARGIN_SECONDS)
 
     ctl = robot.controller
     n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)

@@ -285,3 +285,12 @@ def test_the_check_table_detail_column_is_aligned(programs):
     lines = format_report(res).splitlines()[:-1]
     col = lines[0].index("detail")
     assert all(line[col - 2:col] == "  " and line[col] != " " for line in lines)
+
+
+def test_default_generated_program_passes_with_the_default_time_limit(tmp_path, cli_run):
+    """`generate` then `hil sim` with no options: the 10-cycle program needs more than 10 s."""
+    bas = tmp_path / "trot.bas"
+    assert cli_run("generate", "-o", bas).returncode == 0
+    r = cli_run("hil", "sim", bas)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "10 passed, 0 failed" in r.stdout
