@@ -206,6 +206,11 @@ class SimulatedController:
 
     Settings (attributes, may be changed after construction): ``statements_per_tick`` (1000),
     ``max_tasks`` (22), ``rapidstop_latch`` (True), ``online_statement_limit`` (100 000).
+
+    State arrays ``table`` (float32, TABLE), ``modbus_regs`` (uint16, MODBUS_REG), ``inputs`` and
+    ``outputs`` (int8, 0/1) are created once: a host (e.g. a Modbus slave) may read and write them in
+    place between :meth:`advance` calls, but must not rebind them.  ``console`` holds one entry per
+    PRINT (``console_ticks`` the tick of each); ``tick`` is the current boundary.
     """
 
     def __init__(self, axes: int = 8, servo_period: float = 0.001, buffer_capacity: int = 128,
@@ -513,6 +518,9 @@ class SimulatedController:
         def _inx(i: int) -> float:
             raise R(f"IN({i}) out of range 0..{nin - 1}")
 
+        self._env_names = [n for n in list(_MATH_ENV) + ["_INP", "_NIN", "_inx", "_TM", "_TN", "_tabx", "_tab",
+                                                         "_in", "_op", "_mreg", "_mlong", "_par", "_dpos",
+                                                         "_idle", "_ag"] if not n.startswith("__")]
         env.update(_INP=memoryview(inputs), _NIN=nin, _inx=_inx, _TM=memoryview(table), _TN=tsize, _tabx=_tabx, _tab=_tab, _in=_in, _op=_op, _mreg=_mreg, _mlong=_mlong, _par=_par, _dpos=_dpos,
                    _idle=_idle, _ag=_ag, G=self._G)
         return env
@@ -523,7 +531,9 @@ class SimulatedController:
             body = "(" + "".join(e.src + ", " for e in exprs) + ")"
         else:
             body = exprs[0].src
-        return eval(f"lambda t, L, G=G: {body}", self._env)  # noqa: S307 - generated from the AST
+        # bind the run-time names the body uses as defaults: local loads are faster than global ones
+        binds = "".join(f", {n}={n}" for n in self._env_names if n in body)
+        return eval(f"lambda t, L, G=G{binds}: {body}", self._env)  # noqa: S307 - generated from the AST
 
     # -- building closures from IR ------------------------------------------------------------------
     def _build(self, unit: Unit) -> list[Callable]:
@@ -1504,17 +1514,34 @@ class SimulatedController:
 
     # -- trace rendering -------------------------------------------------------------------------
     def _render(self) -> Trace:
+        """Build the trace from the segment logs (numpy, whole segments at a time)."""
         rows = self.tick + 1
         nax = self.axes
-        arr = np.zeros((rows, nax), dtype=np.float64)
-        mask = np.zeros((rows, nax), dtype=bool)
+        full = tuple(range(nax))
+        arr = np.empty((rows, nax), dtype=np.float64)
+        rowm = np.zeros(rows, dtype=bool)  # rows written for every axis
+        cellm: np.ndarray | None = None  # per-cell marks, only once a write covers some axes only
+
+        def mark(rsel: Any, axes: tuple[int, ...]) -> None:
+            nonlocal cellm
+            if axes == full:
+                rowm[rsel] = True
+                if cellm is not None:
+                    cellm[rsel] = True
+                return
+            if cellm is None:
+                cellm = np.zeros((rows, nax), dtype=bool)
+                cellm[rowm] = True
+            rr = np.arange(rsel.start, rsel.stop) if isinstance(rsel, slice) else np.asarray(rsel)
+            cellm[rr[:, None], np.asarray(axes, dtype=np.int64)[None, :]] = True
+
         arr[0] = self._init_pos
-        mask[0] = True
+        rowm[0] = True
         for tk, a, v in self._set_log:
             r = tk + 1
             if r < rows:
                 arr[r, a] = v
-                mask[r, a] = True
+                mark([r], (a,)) if nax > 1 else mark(slice(r, r + 1), full)
         last = rows - 1
         for axes, log in self._pt_log.items():
             if not log[0]:
@@ -1533,29 +1560,32 @@ class SimulatedController:
             P0[0] = p0s[0]
             for i in [i for i in range(1, len(p0s)) if p0s[i] is not p1s[i - 1]]:
                 P0[i] = p0s[i]  # not chained to the previous segment of this log
+            k = len(axes)
             n0 = int(Nn[0])
-            if bool((Le == n0).all()) and bool((Nn == n0).all()):
-                # common case: whole segments of one length; broadcast instead of gathering
+            contiguous = len(S) == 1 or bool((S[1:] == S[:-1] + Le[:-1]).all())
+            if contiguous and axes == full and bool((Le == n0).all()) and bool((Nn == n0).all()):
+                # common case: back-to-back whole segments of one length on all axes: compute in place
                 jj = np.arange(1, n0 + 1, dtype=np.int64)
                 f3 = (jj / n0)[None, :, None]
-                vals = (P0[:, None, :] * (1 - f3) + P1[:, None, :] * f3).reshape(-1, len(axes))
-                r = (S[:, None] + jj[None, :]).ravel()
+                r0 = int(S[0]) + 1
+                rsel = slice(r0, r0 + tot)
+                out = arr[rsel].reshape(len(S), n0, k)
+                np.multiply(P0[:, None, :], 1 - f3, out=out)
+                out += P1[:, None, :] * f3
+                mark(rsel, full)
+                continue
+            idx = np.repeat(np.arange(len(S)), Le)
+            j = np.arange(tot, dtype=np.int64) - np.repeat(np.cumsum(Le) - Le, Le) + 1
+            f = (j / Nn[idx])[:, None]
+            vals = P0[idx] * (1 - f) + P1[idx] * f
+            r = S[idx] + j
+            rsel2: Any = slice(int(r[0]), int(r[-1]) + 1) if contiguous else r
+            if axes == full:
+                arr[rsel2] = vals
             else:
-                idx = np.repeat(np.arange(len(S)), Le)
-                j = np.arange(tot, dtype=np.int64) - np.repeat(np.cumsum(Le) - Le, Le) + 1
-                f = (j / Nn[idx])[:, None]
-                vals = P0[idx] * (1 - f) + P1[idx] * f
-                r = S[idx] + j
-            contiguous = len(S) == 1 or bool((S[1:] == S[:-1] + Le[:-1]).all())
-            rsel: Any = slice(int(r[0]), int(r[-1]) + 1) if contiguous else r
-            if len(axes) == nax and axes == tuple(range(nax)):
-                arr[rsel] = vals
-                mask[rsel] = True
-            else:
-                cols = np.asarray(axes, dtype=np.int64)
-                rr = np.arange(rsel.start, rsel.stop) if contiguous else r
-                arr[rr[:, None], cols[None, :]] = vals
-                mask[rr[:, None], cols[None, :]] = True
+                rr = np.arange(rsel2.start, rsel2.stop) if contiguous else r
+                arr[rr[:, None], np.asarray(axes, dtype=np.int64)[None, :]] = vals
+            mark(rsel2, axes)
         for rec in self._trap_log:
             s, n, Lc, axes, p0, p1, prof = rec
             Le = max(0, min(Lc, last - s))
@@ -1564,23 +1594,23 @@ class SimulatedController:
             j = np.arange(1, Le + 1, dtype=np.int64)
             f = _trap_frac(prof, j)[:, None]
             vals = np.asarray(p0)[None, :] * (1 - f) + np.asarray(p1)[None, :] * f
-            cols = np.asarray(axes, dtype=np.int64)
-            arr[(s + j)[:, None], cols[None, :]] = vals
-            mask[(s + j)[:, None], cols[None, :]] = True
-        row_all = mask.all(axis=1)
-        if row_all.all():
+            if axes == full:
+                arr[s + 1:s + 1 + Le] = vals
+            else:
+                arr[(s + j)[:, None], np.asarray(axes, dtype=np.int64)[None, :]] = vals
+            mark(slice(s + 1, s + 1 + Le), axes)
+        if cellm is None:
+            # rows nothing wrote hold the previous row
+            holes = np.diff(np.concatenate(([0], (~rowm).view(np.int8), [0])))
+            for a, b in zip(np.flatnonzero(holes == 1).tolist(), np.flatnonzero(holes == -1).tolist()):
+                arr[a:b] = arr[a - 1]
             dpos = arr
-        elif np.array_equal(row_all, mask.any(axis=1)):
-            # every row is either fully set or fully unset: forward-fill whole rows
-            ridx = np.where(row_all, np.arange(rows, dtype=np.int64), 0)
-            np.maximum.accumulate(ridx, out=ridx)
-            dpos = arr[ridx]
         else:
-            # forward fill: every unset cell holds the last set value of its axis
-            idx = np.where(mask, np.arange(0, rows * nax, nax, dtype=np.int64)[:, None], 0)
-            np.maximum.accumulate(idx, axis=0, out=idx)
-            idx += np.arange(nax, dtype=np.int64)[None, :]
-            dpos = arr.ravel()[idx]
+            # forward fill per cell: every unset cell holds the last set value of its axis
+            idx2 = np.where(cellm, np.arange(0, rows * nax, nax, dtype=np.int64)[:, None], 0)
+            np.maximum.accumulate(idx2, axis=0, out=idx2)
+            idx2 += np.arange(nax, dtype=np.int64)[None, :]
+            dpos = arr.ravel()[idx2]
         return Trace(
             ticks=np.arange(rows, dtype=np.int64),
             dpos=dpos,

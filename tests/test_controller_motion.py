@@ -380,3 +380,36 @@ def test_servo_period_scales_ticks():
     c.load("DELAY(100)\nMOVE_PT(5, 1)\n")
     tr = c.run(1)
     assert tr.ticks[-1] == 55 and tr.times[-1] == pytest.approx(0.110)
+
+
+def test_rendered_trace_matches_positions_read_tick_by_tick():
+    src = (
+        "BASE(0, 1, 2)\nSPEED = 300, 300, 300 : ACCEL = 5000, 5000, 5000 : DECEL = 8000, 8000, 8000\n"
+        "DPOS AXIS(2) = 1.5\nMOVE(3, -2, 1)\nMOVE_PTABS(7, 1, 1, 1)\nMOVE_PT(5, 0.5) AXIS(0)\n"
+        "MOVE_PTABS(4, 2, 2, 2)\nMOVE_DELAY(6)\nMOVEABS(0, 0, 0)\nMOVE_PT(9, 1, 2, 3)\n"
+        "DELAY(60)\nCANCEL(0)\nMOVE_PT(3, 1, 1, 1)\n"
+    )
+    step = SimulatedController(axes=3)
+    step.load(src)
+    step.start()
+    seen = [[step.dpos(a) for a in range(3)]]
+    for _ in range(120):
+        step.advance(0.001)
+        seen.append([step.dpos(a) for a in range(3)])
+    assert np.array_equal(step.trace.dpos, np.array(seen))
+
+
+def test_rendered_streamed_trace_with_estop_matches_positions_read_tick_by_tick():
+    step = SimulatedController(axes=8)
+    step.load(ESTOP_PROGRAM)
+    step.start()
+    seen = [[step.dpos(a) for a in range(8)]]
+    for k in range(1, 301):
+        if k == 157:
+            step.set_input(0, 1)
+        step.advance(0.001)
+        seen.append([step.dpos(a) for a in range(8)])
+    assert np.array_equal(step.trace.dpos, np.array(seen))
+    # the input is set at boundary 156 (after the tasks ran there); blocked tasks re-check at once
+    assert step.trace.estop_tick == 156
+    assert np.all(step.trace.dpos[157:] == step.trace.dpos[156])
