@@ -11,13 +11,13 @@ best-of-N wall times and their ratio (target: library within 2x of bare).
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from codegen.gait import gait_track, get_gait
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams, make, quintic_coefficients, Knot
+from timing import best_of  # benchmarks/timing.py
 
 
 def library(robot, traj, gait, t):
@@ -62,12 +62,7 @@ def bare(t, p, robot):
 
 
 def best(fn, repeat=15):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return best_of(fn, repeat)[0]
 
 
 def main() -> None:

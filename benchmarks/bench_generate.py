@@ -12,7 +12,6 @@ ratio, and the program's size.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
@@ -20,15 +19,11 @@ from codegen.gait import gait_track, get_gait
 from codegen.render import generate
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams, make
+from timing import best_of  # benchmarks/timing.py
 
 
 def best(fn, repeat: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
+    return best_of(fn, repeat)
 
 
 def main() -> None:

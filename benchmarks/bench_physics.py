@@ -17,7 +17,6 @@ Target: at least 20x real time on two cores.
 from __future__ import annotations
 
 import argparse
-import time
 
 import mujoco
 import numpy as np
@@ -26,6 +25,7 @@ from codegen import physics as phys
 from codegen.gait import get_gait
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams
+from timing import best_of  # benchmarks/timing.py
 
 SECONDS = 10.0
 
@@ -41,12 +41,7 @@ def bare(robot, model, steps: int) -> None:
 
 
 def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    return best_of(fn, repeat)[0]
 
 
 def main() -> None:
