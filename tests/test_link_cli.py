@@ -14,7 +14,7 @@ import pytest
 import serial
 from click.testing import CliRunner
 
-from hil.link.commands import serial_command, sim_group, upload_command
+from cli import serial_command, sim_group, upload_command
 from hil.link.faults import FaultConfig
 from hil.link.server import LinkServer, PtyServer
 
@@ -149,7 +149,7 @@ def test_hil_serial_detects_a_tampered_table(tmp_path):
 
 def test_sim_serve_pty_subprocess(prog):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    code = "from hil.link.commands import sim_group; sim_group(['serve', '--pty', '--baud', '115200'])"
+    code = "import cli; cli.main(['sim', 'serve', '--pty', '--baud', '115200'])"
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, env=env)
     try:
