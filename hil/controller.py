@@ -17,7 +17,10 @@ a task that still has work) and renders the trace for whole segments with
 numpy.  ``WAIT UNTIL`` conditions are classified at compile time: conditions on
 DPOS/MPOS are re-evaluated every tick, conditions on IDLE at every motion event,
 others whenever something that could change them happened (which is exactly
-equivalent to re-evaluating them every tick).
+equivalent to re-evaluating them every tick).  The common state of a streamed program (one
+task blocked on a full motion buffer or in ``WAIT IDLE`` while PT segments chain, the other tasks
+waiting for inputs) is fast-forwarded segment by segment by ``_stream``, with exactly the same tick
+semantics as the generic event loop.
 
 Motion model
 ------------
@@ -45,6 +48,8 @@ Motion model
 from __future__ import annotations
 
 import math
+import struct
+from array import array
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -233,6 +238,7 @@ class SimulatedController:
         self.max_tasks = 22
         self.rapidstop_latch = True
         self.online_statement_limit = 100_000
+        self._fast = True  # fast-forward loop for streamed PT moves (False: generic event loop only)
         self.table = np.zeros(self.table_size, dtype=np.float32)
         self.modbus_regs = np.zeros(self.n_modbus, dtype=np.uint16)
         self.inputs = np.zeros(self.n_inputs, dtype=np.int8)
@@ -400,7 +406,9 @@ class SimulatedController:
         self._queues: dict[int, _Queue] = {}
         self._busy: list[_Queue] = []  # queues with an active segment
         self._blocked_qs: list[_Queue] = []  # queues whose head waits for axes owned elsewhere
-        self._pt_log: dict[tuple[int, ...], list[list]] = {}
+        # PT segments per axes tuple: [starts, tick counts, ticks run (cut), [(index, start position)] of
+        # the segments not chained to the previous one, targets (flat, len(axes) per segment)]
+        self._pt_log: dict[tuple[int, ...], list] = {}
         self._trap_log: list[list] = []
         self._set_log: list[tuple[int, int, float]] = []
         self._tasks: dict[int, _Task] = {}
@@ -525,15 +533,98 @@ class SimulatedController:
                    _idle=_idle, _ag=_ag, G=self._G)
         return env
 
-    def _lam(self, exprs: list[Expr], tuple_: bool = False) -> Callable:
-        """Compile expression sources into ``f(t, L)`` returning a value (or a tuple if ``tuple_``)."""
-        if tuple_:
-            body = "(" + "".join(e.src + ", " for e in exprs) + ")"
-        else:
-            body = exprs[0].src
+    def _lam(self, exprs: list[Expr], tuple_: bool = False, split: bool = False) -> Callable:
+        """Compile expression sources into ``f(t, L)`` returning a value (or a tuple if ``tuple_``).
+
+        With ``split``, ``f`` returns ``(first value, tuple of the other values)``.
+        """
+        if not (tuple_ or split):
+            return self._lam_src(exprs[0].src, set())
+        extra: set[str] = set()
+        try:
+            if split:
+                return self._lam_src(f"({exprs[0].src}, {self._tuple_src(exprs[1:], extra)})", extra)
+            return self._lam_src(self._tuple_src(exprs, extra), extra)
+        except Exception:  # the fused / split source nests deeper: fall back to the plain tuple
+            f = self._lam_src("(" + "".join(e.src + ", " for e in exprs) + ")", set())
+            if split:
+                return lambda t, L, f=f: ((v := f(t, L))[0], v[1:])
+            return f
+
+    def _lam_src(self, body: str, extra: set[str]) -> Callable:
         # bind the run-time names the body uses as defaults: local loads are faster than global ones
         binds = "".join(f", {n}={n}" for n in self._env_names if n in body)
+        binds += "".join(f", {n}={n}" for n in sorted(extra))
         return eval(f"lambda t, L, G=G{binds}: {body}", self._env)  # noqa: S307 - generated from the AST
+
+    def _inline_op(self, name: str, *stmts: str) -> Callable | None:
+        """An op ``name(t)`` running ``stmts`` with the expressions inlined (no call per expression).
+
+        The statements may use ``L`` (the task's frame) and ``G``.  Returns None if the source does not
+        compile (the caller then uses its closure over the ``_lam`` function, which did compile).
+        """
+        body = "".join(f"    {x}\n" for x in stmts)
+        if "L[" in body:
+            body = "    L = t.L\n" + body
+        binds = "".join(f", {n}={n}" for n in self._env_names if n in body)
+        ns: dict[str, Any] = {}
+        try:
+            exec(f"def {name}(t, G=G{binds}):\n{body}", self._env, ns)  # noqa: S102 - generated from the AST
+        except Exception:
+            return None
+        return ns[name]
+
+    def _tuple_src(self, exprs: list[Expr], extra: set[str]) -> str:
+        """Source of the tuple of the values of ``exprs`` (evaluated left to right).
+
+        A run of two or more TABLE reads at consecutive indices (``TABLE(i), TABLE(i + 1), ...`` with
+        the same non-constant part, or constant indices) becomes one ``struct`` read of the run, used
+        when the index of its first entry is integral and the whole run is in range (then every entry
+        reads exactly what its own expression would); otherwise the entries' own expressions run (and
+        report errors as usual).  The names of the ``struct`` readers used are added to ``extra``.
+        """
+        items: list[str] = []
+        i, n = 0, len(exprs)
+        while i < n:
+            e = exprs[i]
+            j = i + 1
+            if e.tab is not None:
+                base, off = e.tab
+                while j < n and exprs[j].tab is not None and exprs[j].tab == (base, off + (j - i)):
+                    j += 1
+            run = exprs[i:j]
+            fused = self._run_src(run, e.tab, extra) if len(run) >= 2 else None
+            if fused is None:
+                items.extend(x.src for x in run)
+            elif len(run) == n:
+                return fused
+            else:
+                items.append("*" + fused)
+            i = j
+        return "(" + "".join(x + ", " for x in items) + ")"
+
+    def _run_src(self, run: list[Expr], tab: tuple[str, float], extra: set[str]) -> str | None:
+        """Tuple source reading the TABLE entries of ``run`` (consecutive indices) at once, or None."""
+        base, off = tab
+        k = len(run)
+        o = int(off)
+        tn = self.table_size
+        name = f"_U{k}"
+        if name not in self._env:
+            self._env[name] = struct.Struct(f"={k}f").unpack_from  # TABLE is float32 (native order)
+        generic = "(" + "".join(x.src + ", " for x in run) + ")"
+        if base == "":
+            if not (0 <= o and o + k <= tn):
+                return None
+            extra.add(name)
+            return f"{name}(_TM, {4 * o})"
+        lo, hi = -o, tn - k - o  # entries int(b + o + m), m < k, are in range for integral b in [lo, hi]
+        if hi < lo:
+            return None
+        extra.add(name)
+        at = "_j * 4" if o == 0 else f"(_j * 4 + {4 * o})"
+        return (f"({name}(_TM, {at}) if {float(lo)!r} <= (_b := {base}) <= {float(hi)!r} "
+                f"and (_j := int(_b)) == _b else {generic})")
 
     # -- building closures from IR ------------------------------------------------------------------
     def _build(self, unit: Unit) -> list[Callable]:
@@ -557,6 +648,9 @@ class SimulatedController:
         if op == "let":
             (scope, slot), e = a
             f = self._lam([e])
+            fn = self._inline_op("o_let" if scope == "G" else "o_letl", f"{scope}[{slot}] = {e.src}", f"return {nxt}")
+            if fn is not None:
+                return fn
             if scope == "G":
                 def o_let(t, f=f, G=G, s=slot, nxt=nxt):
                     G[s] = f(t, t.L)
@@ -572,6 +666,9 @@ class SimulatedController:
         if op == "jf":
             f = self._lam([a[0]])
             target = a[1]
+            fn = self._inline_op("o_jf", f"return {nxt} if {a[0].src} else {target}")
+            if fn is not None:
+                return fn
 
             def o_jf(t, f=f, target=target, nxt=nxt):
                 return nxt if f(t, t.L) else target
@@ -626,29 +723,62 @@ class SimulatedController:
         if op == "move":
             name, es, ax = a
             kind = _MOVE_KIND[name]
-            f = self._lam(es, tuple_=True)
+            f = self._lam(es, tuple_=True)  # (also for the PT ops below: reports "too complex" as always)
             fa = self._lam([ax]) if ax is not None else None
 
-            if fa is None and kind <= _PTREL:
+            if (fa is None and kind <= _PTREL and len(es) >= 2 and es[0].const is not None
+                    and math.isfinite(es[0].const) and round(es[0].const) >= 1):
                 queues = self._queues
                 cap = self.buffer_capacity
+                fp = self._lam(es[1:], tuple_=True)
+                n_c = es[0].const
+                ni_c = round(n_c)
 
-                def o_ptmove(t, f=f, kind=kind, nxt=nxt, queues=queues, cap=cap, fsum=sum, MAXP=MAX_POS):
-                    # hot path of streamed MOVE_PT / MOVE_PTABS on the task's group (same checks as _op_move)
-                    vals = f(t, t.L)
+                def o_ptmove_n(t, fp=fp, kind=kind, nxt=nxt, queues=queues, cap=cap, n=n_c, ni=ni_c, fsum=sum,
+                               MAXP=MAX_POS):
+                    # o_ptmove with a constant tick count (>= 1)
+                    pv = fp(t, t.L)
                     group = t.group
-                    pv = vals[1:]
                     k = len(pv)
-                    ni = round(vals[0])
                     sp = fsum(pv)  # NaN check (NaN propagates through the sum)
-                    if ni < 1 or k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
-                        return C._op_move(t, kind, vals, None, nxt)  # reports the error
-                    spec = (kind, group if k == len(group) else group[:k], pv, ni)
+                    if k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
+                        return C._op_move(t, kind, (n,) + pv, None, nxt)  # reports the error
                     if C._latched:
                         return nxt
-                    q = queues.get(spec[1][0])
+                    q = queues.get(group[0])
                     if q is None or q.active is None or t.online:
-                        return C._op_move(t, kind, vals, None, nxt)
+                        return C._op_move(t, kind, (n,) + pv, None, nxt)
+                    spec = (kind, group if k == len(group) else group[:k], pv, ni)
+                    if len(q.pending) >= cap:  # full buffer: block until a slot frees
+                        t.state = _BUF
+                        t.stash = spec
+                        t.queue = q
+                        t.pc = nxt
+                        return _STOP
+                    q.pending.append(spec)
+                    return nxt
+                return o_ptmove_n
+
+            if fa is None and kind <= _PTREL and len(es) >= 2:
+                queues = self._queues
+                cap = self.buffer_capacity
+                fs = self._lam(es, split=True)
+
+                def o_ptmove(t, fs=fs, kind=kind, nxt=nxt, queues=queues, cap=cap, fsum=sum, MAXP=MAX_POS):
+                    # hot path of streamed MOVE_PT / MOVE_PTABS on the task's group (same checks as _op_move)
+                    n, pv = fs(t, t.L)
+                    group = t.group
+                    k = len(pv)
+                    ni = round(n)
+                    sp = fsum(pv)  # NaN check (NaN propagates through the sum)
+                    if ni < 1 or k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
+                        return C._op_move(t, kind, (n,) + pv, None, nxt)  # reports the error
+                    if C._latched:
+                        return nxt
+                    q = queues.get(group[0])
+                    if q is None or q.active is None or t.online:
+                        return C._op_move(t, kind, (n,) + pv, None, nxt)
+                    spec = (kind, group if k == len(group) else group[:k], pv, ni)
                     if len(q.pending) >= cap:  # full buffer: block until a slot frees
                         t.state = _BUF
                         t.stash = spec
@@ -1097,13 +1227,13 @@ class SimulatedController:
                 p1 = [p + float(d) for p, d in zip(p0, vals)]
             log = self._pt_log.get(axes)
             if log is None:
-                log = self._pt_log[axes] = [[], [], [], [], []]
+                log = self._pt_log[axes] = [[], [], [], [], array("d")]
             idx = len(log[0])
             log[0].append(s)
             log[1].append(n)
             log[2].append(n)
-            log[3].append(p0)
-            log[4].append(p1)
+            log[3].append((idx, p0))  # not chained: the segment starts from p0, not the previous target
+            log[4].extend(p1)
             seg = [kind, s, s + n, axes, p0, p1, n, (log, idx), None]
         elif kind == _MDELAY:
             seg = [kind, s, s + extra, axes, p0, p0, extra, None, None]
@@ -1165,8 +1295,7 @@ class SimulatedController:
                     log[0].append(e)
                     log[1].append(n)
                     log[2].append(n)
-                    log[3].append(p0)
-                    log[4].append(p1)
+                    log[4].extend(p1)
                     q.active = [spec[0], e, e + n, axes, p0, p1, n, (log, idx), None]
                     continue
             self._finish(q)
@@ -1369,9 +1498,13 @@ class SimulatedController:
         return True
 
     def _run_tasks(self, blocked_only: bool = False) -> None:
+        self._run_list(self._order, blocked_only)
+
+    def _run_list(self, tasks: list[_Task], blocked_only: bool = False) -> None:
+        """One scheduler pass over ``tasks`` (in order) at the current boundary."""
         budget = self.statements_per_tick
         cap = self.buffer_capacity
-        for t in self._order:
+        for t in tasks:
             st = t.state
             if st != _READY:
                 if st == _BUF:  # hot path of streamed moves
@@ -1457,6 +1590,141 @@ class SimulatedController:
             ev = tick + 1
         return ev
 
+    def _stream(self, end: int) -> bool:
+        """Fast-forward streamed PT segments; True if it advanced at least one boundary.
+
+        Called where :meth:`_advance_to` would ask :meth:`_next_event`, i.e. right after the tasks ran at
+        the current boundary.  It applies while exactly one queue is busy, one task waits for that motion
+        (blocked on the queue's full buffer with a stashed move, or in ``WAIT IDLE`` / ``WAIT LOADED``)
+        and every other task is either in a ``WAIT UNTIL`` on digital I/O only that is known false
+        (nothing changed the I/O since it was evaluated) or in a ``DELAY`` that expires later.  In that
+        state the next event is the end of the active segment (unless a scripted input or a DELAY comes
+        first, or ``end``): at that boundary the motion engine chains the next pending PT segment, and the
+        scheduler skips the other tasks and wakes the waiting one if it can (a blocked move takes the freed
+        slot), which then runs until it blocks again.  This loop does exactly that, boundary by boundary,
+        and stops (leaving the rest to the generic loop) as soon as the state no longer qualifies: the
+        waiting task did anything but wait again, the I/O or the set of tasks changed (the tasks after the
+        waiting one then get their pass first, as in the generic scheduler), the next segment is not a
+        chainable PT segment, or its end is not before the next scripted input / DELAY expiry or lies
+        beyond ``end``.
+        """
+        q = self._busy[0]
+        seg = q.active
+        if seg[0] > _PTREL or seg[2] <= self.tick:
+            return False
+        order = self._order
+        iov = self._io_version
+        cap = self.buffer_capacity
+        pend = q.pending
+        t0 = None
+        i0 = 0
+        lim = end
+        for i, t in enumerate(order):
+            st = t.state
+            if st == _BUF or st == _IDLE or st == _LOADED:
+                if t0 is not None:
+                    return False
+                t0 = t
+                i0 = i
+            elif st == _UNTIL:
+                if not (t.cond_io and t.kf_io == iov):
+                    return False
+            elif st == _DELAY:
+                if t.wake <= lim:
+                    lim = t.wake - 1
+            elif st != _DEAD:
+                return False
+        if t0 is None or self._recheck:
+            return False
+        if t0.state == _BUF and (t0.queue is not q or t0.stash is None or len(pend) < cap):
+            return False
+        if self._in_idx < len(self._in_events):
+            k = self._in_events[self._in_idx][0]
+            if k <= lim:
+                lim = k - 1
+        axes = seg[3]
+        log = seg[7][0]
+        starts = log[0]
+        a_s, a_n, a_l, x_p = starts.append, log[1].append, log[2].append, log[4].extend
+        after = order[i0 + 1:]
+        busy = self._busy
+        budget = self.statements_per_tick
+        wake = self._wake_ready
+        popleft, push = pend.popleft, pend.append
+        advanced = False
+        while True:
+            e = seg[2]
+            if e > lim or not pend:
+                break
+            spec = pend[0]
+            kind = spec[0]
+            if kind > _PTREL or not (spec[1] is axes or spec[1] == axes):
+                break
+            # motion engine at boundary e (as _motion_to): chain the next PT segment on the same axes
+            popleft()
+            p0 = seg[5]
+            p1 = spec[2] if kind == _PTABS else [a + float(d) for a, d in zip(p0, spec[2])]
+            n = spec[3]
+            idx = len(starts)
+            a_s(e)
+            a_n(n)
+            a_l(n)
+            x_p(p1)
+            seg = [kind, e, e + n, axes, p0, p1, n, (log, idx), None]
+            q.active = seg
+            self.tick = e
+            # the tasks at boundary e (as _run_tasks): the others are skipped; the waiting task wakes if
+            # it can (a blocked move takes the freed slot) and runs until it blocks again
+            self._ran_tick = e
+            advanced = True
+            t = t0
+            if t.state == _BUF:
+                push(t.stash)
+                t.stash = None
+                t.state = _READY
+            elif not wake(t):
+                continue  # still waiting (nothing changed)
+            # run the task (as _exec)
+            self._execs += 1
+            left = budget
+            pc = t.pc
+            try:
+                while left > 0:
+                    code = t.code
+                    pc = t.pc
+                    while left > 0:
+                        left -= 1
+                        npc = code[pc](t)
+                        if npc < 0:
+                            break
+                        pc = npc
+                    else:
+                        t.pc = pc
+                        break
+                    if npc == _STOP:
+                        break
+                    # _RELOAD: t.code / t.pc changed
+            except (_Halt, BasicError):
+                raise
+            except Exception as exc:  # run-time error in the program: located, task stopped
+                err = self._err_at(t, pc, exc)
+                self._end_task(t)
+                t.state = _DEAD
+                raise err from None
+            if self._io_version != iov or self._order is not order:
+                if after:
+                    self._run_list(after)
+                break
+            st = t.state
+            if st == _BUF:
+                if t.stash is None or t.queue is not q or len(pend) < cap:
+                    break
+            elif st != _IDLE and st != _LOADED:
+                break
+            if q.active is not seg or len(busy) != 1 or self._latched:
+                break
+        return advanced
+
     def _guarded(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
         """:meth:`_advance_to` with any unexpected exception reported as a BasicError."""
         try:
@@ -1502,6 +1770,15 @@ class SimulatedController:
                     return "finished"
             if self.tick >= end:
                 return "timeout" if (run_mode and self.running) else "running"
+            if self._fast and len(self._busy) == 1 and not self._latched:
+                try:
+                    if self._stream(end):
+                        continue  # the tasks ran at the new boundary: carry on as after _run_tasks
+                except _Halt:
+                    self._trace_cache = None
+                    if run_mode:
+                        return "halted"
+                    continue
             nxt = self._next_event(run_mode)
             if nxt is None:
                 if run_mode and stop_when_waiting and not self._motion_busy():
@@ -1553,14 +1830,12 @@ class SimulatedController:
             tot = int(Le.sum())
             if tot == 0:
                 continue
-            P1 = np.asarray(log[4], dtype=np.float64)
-            p0s, p1s = log[3], log[4]
-            P0 = np.empty_like(P1)
-            P0[1:] = P1[:-1]
-            P0[0] = p0s[0]
-            for i in [i for i in range(1, len(p0s)) if p0s[i] is not p1s[i - 1]]:
-                P0[i] = p0s[i]  # not chained to the previous segment of this log
             k = len(axes)
+            P1 = np.array(log[4], dtype=np.float64).reshape(-1, k)
+            P0 = np.empty_like(P1)
+            P0[1:] = P1[:-1]  # a chained segment starts at the target of the previous one
+            for i, p0 in log[3]:
+                P0[i] = p0  # not chained to the previous segment of this log
             n0 = int(Nn[0])
             contiguous = len(S) == 1 or bool((S[1:] == S[:-1] + Le[:-1]).all())
             if contiguous and axes == full and bool((Le == n0).all()) and bool((Nn == n0).all()):
@@ -1569,9 +1844,18 @@ class SimulatedController:
                 f3 = (jj / n0)[None, :, None]
                 r0 = int(S[0]) + 1
                 rsel = slice(r0, r0 + tot)
+                g3 = 1 - f3
                 out = arr[rsel].reshape(len(S), n0, k)
-                np.multiply(P0[:, None, :], 1 - f3, out=out)
-                out += P1[:, None, :] * f3
+                # in chunks of segments: a small temporary stays in cache (and needs no fresh pages)
+                step = max(1, 8192 // (n0 * k))
+                tmp = np.empty((min(step, len(S)), n0, k), dtype=np.float64)
+                for c0 in range(0, len(S), step):
+                    c1 = min(len(S), c0 + step)
+                    o = out[c0:c1]
+                    np.multiply(P0[c0:c1, None, :], g3, out=o)
+                    tc = tmp[:c1 - c0]
+                    np.multiply(P1[c0:c1, None, :], f3, out=tc)
+                    o += tc
                 mark(rsel, full)
                 continue
             idx = np.repeat(np.arange(len(S)), Le)

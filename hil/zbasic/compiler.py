@@ -41,6 +41,12 @@ class Expr:
     src: str
     dep: int = 0  # 0 static, 1 changes at motion events, 2 changes every tick
     const: float | None = None
+    #: for a ``TABLE(i)`` read: ``(base, offset)`` with ``i`` = ``base + offset`` (``base`` the Python source
+    #: of the non-constant part, ``""`` for a constant index; ``offset`` an integral constant), or None.
+    #: Lets the controller read runs of consecutive entries (``TABLE(i), TABLE(i + 1), ...``) at once.
+    tab: tuple[str, float] | None = field(default=None, compare=False, repr=False)
+    #: for ``x + c`` / ``c + x`` / ``x - c`` (``c`` an integral constant): ``(x source, +-c)``, else None
+    lin: tuple[str, float] | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -145,6 +151,11 @@ def _fast_table_lines(src: str) -> tuple[str, dict[int, tuple[str, list[float]]]
         fast[i + 1] = (kind, vals)
         lines[i] = m.group(1) + FAST_MARK
     return "\n".join(lines), fast
+
+
+def _integral(v: float) -> bool:
+    """An integral constant small enough that ``x + v`` is exact for every integral ``|x| < 2**52``."""
+    return v == v and abs(v) < 2.0 ** 40 and v == int(v)
 
 
 def fmt_const(v: float) -> str:
@@ -378,6 +389,13 @@ class _Compiler:
             o = str(op).upper()
             if o in ("+", "-", "*", "/"):
                 src = f"({ea.src} {o} {eb.src})"
+                if o in ("+", "-") and (ea.const is None) != (eb.const is None):
+                    r = self.fold(src, ea, eb, node)
+                    if eb.const is not None and _integral(eb.const):
+                        r.lin = (ea.src, eb.const if o == "+" else -eb.const)
+                    elif o == "+" and ea.const is not None and _integral(ea.const):
+                        r.lin = (eb.src, ea.const)  # c + x: float addition is commutative
+                    return r
             elif o == "MOD":
                 src = f"_mod({ea.src}, {eb.src})"
             else:
@@ -488,8 +506,9 @@ class _Compiler:
                 raise self.err(ref, f"{name} takes {want} argument{'s' if hi != 1 else ''}, got {len(args)}")
             es = [self._expr(a) for a in args]
             src = f"{helper}({', '.join(e.src for e in es)})"
-            if name == "TABLE":  # hot path: inline the bounds-checked read (_T = table.item)
+            if name == "TABLE":  # hot path: inline the bounds-checked read (_TM = memoryview(table))
                 src = f"(_TM[_i] if 0 <= (_i := int({es[0].src})) < _TN else _tabx(_i))"
+                return Expr(src, es[0].dep, tab=self.table_index(es[0]))
             elif name == "IN":
                 src = f"((1.0 if _INP[_i] else 0.0) if 0 <= (_i := int({es[0].src})) < _NIN else _inx(_i))"
             dep = max(e.dep for e in es)
@@ -503,6 +522,13 @@ class _Compiler:
         if self.lookup_var(name) is not None or name in self.consts:
             raise self.err(ref, f"{name} is not an array")
         raise self.err(ref, f"unknown name {name}")
+
+    @staticmethod
+    def table_index(e: Expr) -> tuple[str, float] | None:
+        """``(base, offset)`` of a TABLE index expression ``e`` (see :attr:`Expr.tab`), or None."""
+        if e.const is not None:
+            return ("", e.const) if _integral(e.const) else None
+        return e.lin if e.lin is not None else (e.src, 0.0)
 
     # -- pass 2: statements ----------------------------------------------------------------------
     def emit(self, node: Any, op: str, *args: Any) -> int:
