@@ -25,6 +25,20 @@ class ViolationError(ZmcGaitError):
     """A pulse table breaks a limit (rate, acceleration, soft limit, closure, float range)."""
 
 
+class OutputError(ZmcGaitError, OSError):
+    """An output file cannot be written; the message names the file and the reason.
+
+    Also an :class:`OSError`, so callers that catch file errors still catch it.
+    """
+
+    def __init__(self, path: object, reason: str) -> None:
+        super().__init__(f"cannot write {path}: {reason}")
+        self.filename = str(path)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
 class ValidationFailed(ZmcGaitError):
     """A validation ran and at least one check failed (exit code 1)."""
 

@@ -170,7 +170,14 @@ def angles_to_pulses(robot: Robot, angles_rad: np.ndarray) -> np.ndarray:
     """Crank angles (radians, (n, axes) ordered by axis number) to absolute pulses, int64.
 
     ``p = round(direction·(θ - θ_zero)·pulses_per_rev·gear / 2π)`` (math.md §6),
-    rounding half to even, from the absolute angle every time.
+    from the absolute angle every time.
+
+    Ties round half to even (``numpy.rint``), exactly like Python's ``round``, so
+    the result equals math.md's ``round`` bit for bit.  Half-to-even is odd-symmetric
+    (``rint(-v) == -rint(v)``): a motor with direction -1 gets exactly the negated
+    pulses of the same crank angle, which "round half up" would not give.  Closure
+    does not depend on the tie rule: the same angle always rounds to the same
+    integer, and the closing row is the same angle as row 0.
     """
     angles = np.asarray(angles_rad, dtype=float)
     direction, zero, scale = _motor_arrays(robot.motors)
@@ -211,6 +218,10 @@ def dt_to_ticks(dt: float, servo_period: float) -> int:
     return int(n)
 
 
+#: Most rows of one cycle (the table is held in memory and written into the program).
+MAX_ROWS = 1_000_000
+
+
 def cycle_rows(period: float, dt_ticks: int, servo_period: float) -> int:
     """Segments per cycle; :class:`ParameterError` unless the period is a whole number of samples."""
     cycle = round(period / servo_period)
@@ -223,6 +234,11 @@ def cycle_rows(period: float, dt_ticks: int, servo_period: float) -> int:
             f"period={period!r} s must be a whole number of samples of dt={dt_ticks * servo_period!r} s"
         )
     n = cycle // dt_ticks
+    if n > MAX_ROWS:
+        raise ParameterError(
+            f"period={period!r} s at dt={dt_ticks * servo_period!r} s needs {n} table rows; "
+            f"at most {MAX_ROWS} are allowed (raise dt or shorten the period)"
+        )
     if n < 2:
         raise ParameterError(f"dt={dt_ticks * servo_period!r} s leaves fewer than 2 samples per cycle of {period!r} s")
     return int(n)
@@ -270,6 +286,21 @@ def segment_accels(table: PulseTable) -> np.ndarray:
     return (np.roll(r, -1, axis=0) - r) / table.dt
 
 
+def played_accels(table: PulseTable) -> tuple[np.ndarray, np.ndarray]:
+    """Every acceleration a played table causes, pulses/s², and when (s from the table's start).
+
+    Rows: the start of the gait from standstill (the programs ``WAIT IDLE`` on row 0,
+    then play segment 0: ``rate[0] / dt`` at t = 0), every row boundary of
+    :func:`segment_accels` (the wrap-around seam included, at t = T), and the stop
+    into standstill after the last segment (``-rate[-1] / dt``, reported at t = T).
+    Shape (rows + 1, axes) and (rows + 1,).
+    """
+    r = segment_rates(table)
+    acc = np.vstack([r[:1] / table.dt, segment_accels(table), -r[-1:] / table.dt])
+    t = np.concatenate([[0.0], table.times[1:], [table.times[-1]]])
+    return acc, t
+
+
 def soft_limits_pulses(motor: Motor) -> tuple[float, float]:
     """A motor's soft limits (crank degrees) as a (low, high) pulse range."""
     ends = [motor.direction * math.radians(d - motor.zero_offset_deg) * motor.pulses_per_radian
@@ -286,7 +317,8 @@ def check_table(robot: Robot, table: PulseTable, cycles: int = 1) -> list[Violat
 
     Kinds: ``closure`` (last row differs from row 0), ``float_range`` (|p| ≥ 2**24),
     ``soft_limit`` (crank soft limits in pulses), ``pulse_rate`` (|segment rate| >
-    ``max_pulse_hz``), ``accel`` (|rate change|/dt > ``max_accel``, seam included).
+    ``max_pulse_hz``), ``accel`` (|rate change|/dt > ``max_accel``: seam, start from
+    and stop into standstill included, :func:`played_accels`).
     With ``cycles > 1`` an unclosed table also shows its seam jump in the rate check.
     Returns an empty list when the table passes.
     """
@@ -343,15 +375,16 @@ def check_table(robot: Robot, table: PulseTable, cycles: int = 1) -> list[Violat
         i = int(np.argmax(over[:, col]))
         add("pulse_rate", col, starts_all[i], rates_all[i, col], limit_hz[col],
             f"pulse rate {_fmt(rates_all[i, col])} pulses/s exceeds max_pulse_hz {_fmt(limit_hz[col])}")
-    # accelerations at row boundaries, wrap-around seam included
-    acc = segment_accels(table)
-    at = table.times[1:]
+    # accelerations: start from standstill, row boundaries (wrap-around seam included), stop
+    acc, at = played_accels(table)
+    where = {0: " (starting the gait from standstill)",
+             acc.shape[0] - 1: " (stopping the gait after its last cycle)"}
     limit_acc = np.array([m.max_accel for m in motors])
     over = np.abs(acc) / limit_acc
     for col in np.flatnonzero((over > 1).any(axis=0)):
         i = int(np.argmax(over[:, col]))
         add("accel", col, at[i], acc[i, col], limit_acc[col],
-            f"acceleration {_fmt(acc[i, col])} pulses/s^2 exceeds max_accel {_fmt(limit_acc[col])}")
+            f"acceleration {_fmt(acc[i, col])} pulses/s^2{where.get(i, '')} exceeds max_accel {_fmt(limit_acc[col])}")
     order = {k: i for i, k in enumerate(VIOLATION_KINDS)}
     out.sort(key=lambda v: (order[v.kind], v.axis))
     return out
@@ -383,7 +416,7 @@ def axis_peaks(robot: Robot, table: PulseTable) -> list[AxisPeaks]:
     """Per-axis peaks of a table against the robot's limits, in table column order."""
     by_axis = {m.axis: m for m in robot.motors}
     rates = np.abs(segment_rates(table)).max(axis=0)
-    accs = np.abs(segment_accels(table)).max(axis=0)
+    accs = np.abs(played_accels(table)[0]).max(axis=0)
     out = []
     for col, a in enumerate(table.axes):
         m = by_axis[a]

@@ -43,6 +43,10 @@ TEMPLATES: dict[str, str] = {
 MAIN_TASK = 0
 #: Task number of the emergency-stop watcher started with ``RUNTASK``.
 WATCH_TASK = 1
+#: Level of ``IN(n)`` that means "pressed" for the e-stop and the stop input (**assumed**: active high,
+#: i.e. normally-open contacts; a normally-closed e-stop needs "OFF" here and in the simulator's scripts).
+ESTOP_ACTIVE = "ON"
+STOP_ACTIVE = "ON"
 #: Units of the trajectory parameters, for the program header.
 _UNITS = {
     "step": "mm", "lift": "mm", "period": "s", "duty": "", "backswing": "mm", "retraction": "mm",
@@ -96,9 +100,11 @@ class GeneratedProgram:
 
 def output_base(output: str | Path) -> Path:
     """``out/NAME.bas`` (or ``out/NAME``) to ``out/NAME``."""
+    text = str(output)
     p = Path(output)
-    if p.name in ("", ".", ".."):
-        raise ParameterError(f"output must name a file such as out/trot.bas, got {str(output)!r}")
+    if (p.name in ("", ".", "..") or text.endswith(("/", "\\")) or p.is_dir()
+            or p.name.lower() == ".bas"):
+        raise ParameterError(f"output must name a file such as out/trot.bas, got {text!r}")
     return p.with_suffix("") if p.suffix.lower() == ".bas" else p
 
 
@@ -242,7 +248,7 @@ def generate(
         "params": [(k, fmt_number(v), _UNITS.get(k, "")) for k, v in asdict(params).items()],
         "gait": gait.name if template != "single-leg" else f"{play_gait.name} (leg {leg} at phase 0, duty {fmt_number(params.duty)})",
         "gait_offsets": ", ".join(f"{name} {fmt_number(o)}" for name, o in zip(LEG_NAMES, play_gait.offsets)),
-        "gait_duty": fmt_number(play_gait.duty),
+        "gait_duty": fmt_number(params.duty),  # the duty in force (--duty may override the gait's default)
         "robot_name": comment_safe(robot.name),
         "leg": leg,
         "axis_names": [(m.axis, m.name, m.direction) for m in motors],
@@ -272,6 +278,9 @@ def generate(
         "estop_input": ctl.estop_input,
         "stop_input": ctl.stop_input,
         "running_output": ctl.running_output,
+        "estop_active": ESTOP_ACTIVE,
+        "stop_active": STOP_ACTIVE,
+        "stop_inactive": "OFF" if STOP_ACTIVE == "ON" else "ON",
         "main_task": MAIN_TASK,
         "watch_task": WATCH_TASK,
         "motion_buffer": ctl.motion_buffer,
@@ -308,7 +317,7 @@ def _manifest(robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, pla
             "template_file": TEMPLATES[template],
             "trajectory": kind,
             "params": asdict(params),
-            "gait": {"name": gait.name, "offsets": list(gait.offsets), "duty": gait.duty},
+            "gait": {"name": gait.name, "offsets": list(gait.offsets), "duty": params.duty},
             "played_offsets": list(play_gait.offsets),
             "cycles": cycles,
             "dt_s": table.dt,
@@ -318,7 +327,8 @@ def _manifest(robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, pla
         },
         "robot": robot.to_dict(),
         "assumed": {k: v for k, v in robot.assumed_settings()},
-        "assumed_program": {"main_task": MAIN_TASK, "watch_task": WATCH_TASK},
+        "assumed_program": {"main_task": MAIN_TASK, "watch_task": WATCH_TASK,
+                            "estop_active": ESTOP_ACTIVE, "stop_active": STOP_ACTIVE},
         "table": {
             "rows": table.rows,
             "axes": list(table.axes),

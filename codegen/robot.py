@@ -383,6 +383,12 @@ def _validate_robot(robot: Robot) -> None:
             raise RobotFileError(
                 f"legs.{m.leg}.{m.joint}: soft_min_deg ({m.soft_min_deg}) must be < soft_max_deg ({m.soft_max_deg})"
             )
+    ctl = robot.controller
+    if ctl.estop_input == ctl.stop_input:
+        raise RobotFileError(
+            f"controller.stop_input ({ctl.stop_input}) must differ from controller.estop_input "
+            f"({ctl.estop_input}): the stop input ends the gait loop, the e-stop input RAPIDSTOPs every axis"
+        )
     g = robot.leg
     if abs(g.thigh_mm - g.shank_mm) >= g.h1:
         raise RobotFileError("leg: the rest pose must put the foot below the hip (check rest_theta1_deg, rest_theta2_deg)")

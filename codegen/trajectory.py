@@ -57,10 +57,9 @@ class TrajectoryParams:
             raise ParameterError(f"lift must be >= 0, got {self.lift!r}")
         if not 0.0 < self.duty < 1.0:
             raise ParameterError(f"duty must be inside (0, 1), got {self.duty!r}")
-        if self.backswing < 0 or self.retraction < 0:
-            raise ParameterError(
-                f"backswing and retraction must be >= 0, got {self.backswing!r}, {self.retraction!r}"
-            )
+        for name in ("backswing", "retraction"):
+            if getattr(self, name) < 0:
+                raise ParameterError(f"{name} must be >= 0 mm, got {getattr(self, name)!r}")
         if self.lift >= self.h1:
             raise ParameterError(f"lift must be < hip height h1={self.h1!r}, got {self.lift!r}")
 
@@ -344,13 +343,28 @@ def make(kind: str, params: TrajectoryParams) -> Trajectory:
     return cls(params)
 
 
+#: Most samples :func:`sample_times` hands out (a CSV of that many rows is ~100 MB).
+MAX_SAMPLES = 1_000_000
+
+
 def sample_times(period: float, dt: float, cycles: float = 1.0) -> np.ndarray:
-    """Sample times ``k·dt`` for ``k = 0 .. round(cycles·T/dt) - 1``, s."""
+    """Sample times ``k·dt`` for ``k = 0 .. round(cycles·T/dt) - 1``, s.
+
+    Raises :class:`ParameterError` for a non-positive ``dt`` or ``cycles`` and
+    for more than :data:`MAX_SAMPLES` samples (a tiny ``dt`` would otherwise
+    exhaust memory).
+    """
     if not (math.isfinite(dt) and dt > 0):
-        raise ParameterError(f"dt must be > 0, got {dt!r}")
+        raise ParameterError(f"dt must be > 0 s, got {dt!r}")
     if not (math.isfinite(cycles) and cycles > 0):
         raise ParameterError(f"cycles must be > 0, got {cycles!r}")
-    n = int(round(cycles * period / dt))
+    count = cycles * period / dt
+    if not count < MAX_SAMPLES + 0.5:
+        raise ParameterError(
+            f"dt={dt!r} s gives {count:.4g} samples over {cycles!r} cycle(s) of T={period!r} s; "
+            f"at most {MAX_SAMPLES} are allowed (raise dt or lower cycles)"
+        )
+    n = int(round(count))
     if n < 1:
-        raise ParameterError(f"dt={dt!r} is longer than {cycles!r} cycle(s) of T={period!r}")
+        raise ParameterError(f"dt={dt!r} s is longer than {cycles!r} cycle(s) of T={period!r} s")
     return np.arange(n) * dt

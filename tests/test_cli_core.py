@@ -87,3 +87,51 @@ def test_same_inputs_give_identical_bytes(cli_run):
     a = cli_run("angles", "--dt", "0.05").stdout
     b = cli_run("angles", "--dt", "0.05").stdout
     assert a == b and len(a) > 1000
+
+
+def one_line_error(r):
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("zmc-gait: error: ") and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+def test_tiny_dt_is_refused_by_name_not_a_traceback(cli_run, tmp_path):
+    out = tmp_path / "s.csv"
+    line = one_line_error(cli_run("sample", "--dt", "1e-300", "-o", out))
+    assert "dt=1e-300 s gives" in line and "at most 1000000" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_output_onto_a_directory_names_it_and_leaves_no_temporary(cli_run, tmp_path):
+    line = one_line_error(cli_run("angles", "--dt", "0.1", "-o", tmp_path))
+    assert line == f"zmc-gait: error: cannot write {tmp_path}: it is a directory (give a file name)"
+    assert list(tmp_path.iterdir()) == [] and list(tmp_path.parent.glob(f".{tmp_path.name}.*")) == []
+
+
+def test_output_below_a_regular_file_names_the_output_not_a_temporary(cli_run, tmp_path):
+    (tmp_path / "f").write_text("x")
+    target = tmp_path / "f" / "a.csv"
+    line = one_line_error(cli_run("sample", "--dt", "0.1", "-o", target))
+    assert line.startswith(f"zmc-gait: error: cannot write {target}: ") and ".tmp" not in line
+
+
+def test_output_into_a_missing_directory_creates_it(cli_run, tmp_path):
+    target = tmp_path / "new" / "deeper" / "s.csv"
+    r = cli_run("sample", "--dt", "0.25", "-o", target)
+    assert r.returncode == 0, r.stderr
+    assert target.read_text().startswith("t,x,y,vx,vy,ax,ay\n")
+
+
+def test_robot_file_with_one_input_for_stop_and_estop_is_refused(cli_run, tmp_path):
+    p = tmp_path / "r.toml"
+    p.write_text("[controller]\nestop_input = 2\nstop_input = 2\n")
+    line = one_line_error(cli_run("generate", "--dry-run", "--robot", p))
+    assert "controller.stop_input (2) must differ from controller.estop_input (2)" in line
+
+
+def test_help_texts_give_units_and_defaults(cli_run):
+    for cmd in ("sample", "angles", "generate"):
+        text = " ".join(cli_run(cmd, "--help").stdout.split())
+        assert "Step length S, mm. [default: 50.0]" in text and "Gait cycle T, s. [default: 1.0]" in text
+        assert "Sample period" in text and "[default: 0.0" in text

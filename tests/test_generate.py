@@ -214,3 +214,33 @@ def test_cli_unreachable_trajectory_exits_2_and_writes_nothing(cli_run, tmp_path
     r = cli_run("generate", "--step", "200", "-o", tmp_path / "t.bas")
     assert r.returncode == 2 and "out of reach" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["out/", "out/.bas"])
+def test_cli_output_that_names_no_file_is_refused(cli_run, tmp_path, name):
+    """`-o out/` used to write out.bas beside out/; `-o out/.bas` wrote out/.bas.bas."""
+    r = cli_run("generate", "-o", name, cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert f"output must name a file such as out/trot.bas, got {name!r}" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_a_failing_companion_file_leaves_the_old_program_in_place(cli_run, tmp_path):
+    """All three files are staged before any is renamed: the old NAME.bas survives a failed write."""
+    assert cli_run("generate", "-o", tmp_path / "t.bas").returncode == 0
+    old = (tmp_path / "t.bas").read_bytes()
+    (tmp_path / "t.pulses.csv").unlink()
+    (tmp_path / "t.pulses.csv").mkdir()  # the companion cannot be written
+    r = cli_run("generate", "--trajectory", "cubic", "-o", tmp_path / "t.bas")
+    assert r.returncode == 2 and f"cannot write {tmp_path / 't.pulses.csv'}: it is a directory" in r.stderr
+    assert (tmp_path / "t.bas").read_bytes() == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.bas", "t.manifest.json", "t.pulses.csv"]
+
+
+def test_header_and_manifest_show_the_duty_in_force(tmp_path):
+    """--duty overrides the gait's default; the header's gait line used to show the default (0.5) anyway."""
+    robot = default_robot()
+    prog = generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1, duty=0.6), get_gait("trot"))
+    assert "' gait: trot (phase offsets LF 0.0, RF 0.5, LH 0.5, RH 0.0; duty 0.6)" in prog.bas.split("\r\n")
+    assert "'   duty = 0.6" in prog.bas.split("\r\n")
+    assert prog.manifest["inputs"]["gait"]["duty"] == 0.6 == prog.manifest["inputs"]["params"]["duty"]

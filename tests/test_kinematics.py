@@ -113,3 +113,19 @@ def test_swing_past_the_crank_dead_point_is_refused(robot):
     # the thigh crank is invertible only while cos(beta) > a/b, |beta| < 47.5 deg
     with pytest.raises(UnreachableError, match=r"thigh swing 50 deg for leg LF, t=0.5 s passes the linkage's dead point \(\|swing\| < 47.49 deg\)"):
         linkage_forward(np.radians([-70.0]), np.radians([60.0]), robot.linkage, robot.leg, leg="LF", t=np.array([0.5]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-80.0, 80.0), st.floats(-H1_PAPER - 20.0, -H1_PAPER + 120.0))
+def test_ik_is_the_papers_minus_root_branch_written_literally(robot, x, y):
+    """Independent of the implementation's atan2 form: math.md §3 as printed, with atan and asin."""
+    l1, l2 = robot.leg.thigh_mm, robot.leg.shank_mm
+    A, B, C = 2 * l1 * x, 2 * l1 * y, x * x + y * y + l1 * l1 - l2 * l2
+    disc = A * A + B * B - C * C
+    assume(disc > 1e-6 * (A * A + B * B) and abs(A + C) > 1e-6)
+    t1 = 2 * math.atan((B - math.sqrt(disc)) / (A + C))
+    t2 = math.asin((y - l1 * math.sin(t1)) / l2) - t1
+    got1, got2 = ik(np.array([x]), np.array([y]), robot.leg)
+    # same angle modulo a full turn (the implementation wraps into (-pi, pi])
+    assert abs(math.remainder(got1[0] - t1, 2 * math.pi)) < 1e-9
+    assert abs(math.remainder(got2[0] - t2, 2 * math.pi)) < 1e-9

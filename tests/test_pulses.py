@@ -356,3 +356,84 @@ def test_raise_on_violations_gives_the_first_message_in_one_line():
 
 def test_no_violation_raises_nothing():
     raise_on_violations([])
+
+
+def test_rounding_ties_go_to_even_exactly_like_pythons_round(robot):
+    """math.md says round(); numpy's rint is the same rule (half to even), bit for bit, on exact ties too."""
+    k = robot.motors[0].pulses_per_radian
+
+    def exact_angle(v):  # an angle whose scaled value is exactly v (a true tie), found within a few ulps
+        a = v / k
+        for _ in range(8):
+            if a * k == v:
+                return a
+            a = np.nextafter(a, np.inf if a * k < v else -np.inf)
+        raise AssertionError(v)
+
+    raw = [-2.5, -1.5, 1.5, 2.5, 100.5, -99.5, 3.5, -4.5]  # exact ties reachable with this scale
+    angles = np.array([[exact_angle(v)] * 8 for v in raw])
+    p = angles_to_pulses(robot, angles)
+    expected = [[round(m.direction * v) for m in robot.motors] for v in raw]
+    assert p.tolist() == expected
+    assert p[:, 0].tolist() == [-2, -2, 2, 2, 100, -100, 4, -4]
+
+
+@given(hnp.arrays(np.float64, (6, 8), elements=st.floats(-0.7, 0.7)))
+def test_direction_minus_one_gives_exactly_the_negated_pulses(angles):
+    """Half-to-even is odd-symmetric, so mirrored motors are exact negatives (round-half-up would not be)."""
+    plus = robot_from_dict({"legs": {n: {"hip": {"direction": 1}, "knee": {"direction": 1}}
+                                     for n in ("LF", "RF", "LH", "RH")}})
+    minus = robot_from_dict({"legs": {n: {"hip": {"direction": -1}, "knee": {"direction": -1}}
+                                      for n in ("LF", "RF", "LH", "RH")}})
+    assert np.array_equal(angles_to_pulses(minus, angles), -angles_to_pulses(plus, angles))
+
+
+def test_start_and_stop_from_standstill_are_accelerations_too(robot):
+    """The programs WAIT IDLE on row 0 and after the last row: the first segment starts from rest.
+
+    A trot with duty 0.4 starts RF and LH mid-swing; at 2 ms rows that is a 1.1e7 pulses/s²
+    step, far over max_accel, while every row boundary inside the cycle stays below 1e6.
+    """
+    t = table_for(robot, duty=0.4, dt=0.002)
+    assert np.abs(segment_accels(t)).max() <= robot.motors[0].max_accel  # what the old check saw
+    rates = segment_rates(t)
+    vs = only(check_table(robot, t, cycles=10), "accel")
+    start = next(v for v in vs if "starting the gait from standstill" in v.message)
+    col = t.axes.index(start.axis)
+    assert start.time_s == 0.0 and start.value == rates[0, col] / 0.002
+    stop = [v for v in vs if "stopping the gait" in v.message]
+    assert stop and all(v.value == -rates[-1, t.axes.index(v.axis)] / 0.002 for v in stop)
+    peaks = {p.axis: p for p in axis_peaks(robot, t)}
+    assert peaks[start.axis].peak_accel == abs(start.value)
+
+
+def test_played_accels_add_the_start_and_the_stop_to_the_row_boundaries(quintic_table):
+    from codegen.pulses import played_accels
+
+    acc, at = played_accels(quintic_table)
+    r = segment_rates(quintic_table)
+    assert acc.shape == (quintic_table.rows + 1, 8) and at.shape == (quintic_table.rows + 1,)
+    assert np.array_equal(acc[0], r[0] / 0.01) and np.array_equal(acc[-1], -r[-1] / 0.01)
+    assert np.array_equal(acc[1:-1], segment_accels(quintic_table))
+    assert at[0] == 0.0 and at[-1] == at[-2] == 1.0
+
+
+def test_trot_columns_are_the_left_legs_half_a_cycle_later_with_the_sign_flipped(quintic_table):
+    """Independent of the solver: RF is LF shifted by T/2 (trot offsets) with direction -1, RH likewise LH."""
+    p = quintic_table.positions[:-1]  # one cycle, 100 rows
+    col = {m: i for i, m in enumerate(quintic_table.motors)}
+    half = p.shape[0] // 2
+    for left, right in (("LF", "RF"), ("LH", "RH")):
+        for joint in ("hip", "knee"):
+            lcol, rcol = p[:, col[f"{left}.{joint}"]], p[:, col[f"{right}.{joint}"]]
+            assert np.array_equal(rcol, -np.roll(lcol, -half)), (left, right, joint)
+
+
+def test_a_table_too_long_to_hold_is_refused_before_it_is_built(robot):
+    """--period 1e7 used to be killed by the OOM killer; now it is a named refusal."""
+    from codegen.pulses import MAX_ROWS, cycle_rows
+
+    with pytest.raises(ParameterError, match=rf"period=10000000.0 s at dt=0.01 s needs 1000000000 table rows; "
+                                             rf"at most {MAX_ROWS} are allowed"):
+        cycle_rows(1e7, 10, 0.001)
+    assert cycle_rows(1000.0, 1, 0.001) == MAX_ROWS

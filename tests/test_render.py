@@ -411,3 +411,16 @@ def test_player_register_map_follows_a_custom_map(robot):
 def test_unknown_template_is_refused(robot):
     with pytest.raises(ParameterError, match="template must be one of trot, single-leg, player"):
         gen(robot, template="walk")
+
+
+@pytest.mark.parametrize("template", ["trot", "single-leg", "player"])
+def test_header_states_the_assumed_input_polarity_the_code_uses(robot, template):
+    """The active level of the e-stop and stop inputs is an assumption (NO contacts): say it, and use it."""
+    from codegen.render import ESTOP_ACTIVE, STOP_ACTIVE
+
+    r = robot_from_dict({"controller": {"estop_input": 6, "stop_input": 4}})
+    prog = gen(r, template=template, cycles=0)
+    assert f"'   e-stop input 6 is active when {ESTOP_ACTIVE}, stop input 4 when {STOP_ACTIVE}" in header(prog)
+    code = code_lines(prog)
+    assert f"IF IN(6) = {ESTOP_ACTIVE} THEN" in code and f"WAIT UNTIL IN(6) = {ESTOP_ACTIVE}" in code
+    assert prog.manifest["assumed_program"]["estop_active"] == ESTOP_ACTIVE

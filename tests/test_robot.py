@@ -77,3 +77,9 @@ def test_bad_toml_is_a_robot_file_error(tmp_path):
 
 def test_default_file_parses_as_toml(robot):
     assert tomllib.loads(render_toml(robot))["name"] == "paper-quadruped"
+
+
+def test_stop_input_must_differ_from_the_estop_input():
+    """With one input for both, pressing 'stop' on an endless gait would RAPIDSTOP every axis instead."""
+    with pytest.raises(RobotFileError, match=r"controller\.stop_input \(3\) must differ from controller\.estop_input \(3\)"):
+        robot_from_dict({"controller": {"estop_input": 3, "stop_input": 3}})

@@ -173,3 +173,24 @@ def test_unknown_kind_names_the_allowed_ones(paper_params):
 def test_sample_times_follow_the_cli_contract():
     t = sample_times(1.0, 0.001, 2)
     assert t.size == 2000 and t[0] == 0.0 and t[-1] == pytest.approx(1.999)
+
+
+@pytest.mark.parametrize("dt", [1e-300, 1e-7])
+def test_sample_times_refuse_more_than_the_sample_cap(dt):
+    """A tiny dt used to crash numpy (1e-300) or eat gigabytes (1e-7); now it is a named refusal."""
+    from codegen.trajectory import MAX_SAMPLES
+
+    with pytest.raises(ParameterError, match=rf"dt={dt!r} s gives .* samples .* at most {MAX_SAMPLES}"):
+        sample_times(1.0, dt, 1.0)
+
+
+def test_sample_times_at_the_cap_are_allowed():
+    from codegen.trajectory import MAX_SAMPLES
+
+    assert sample_times(1.0, 1.0 / MAX_SAMPLES, 1.0).size == MAX_SAMPLES
+
+
+@pytest.mark.parametrize("name", ["backswing", "retraction"])
+def test_negative_backswing_or_retraction_names_the_one_that_is_wrong(name):
+    with pytest.raises(ParameterError, match=rf"^{name} must be >= 0 mm, got -1.0$"):
+        TrajectoryParams(**{name: -1.0})

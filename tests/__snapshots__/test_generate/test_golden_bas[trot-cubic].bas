@@ -64,6 +64,7 @@
 '   physics.armature_kgm2 = 0.01
 '   physics.com_offset_mm = 0.0
 '   main task = 0, estop watcher task = 1
+'   e-stop input 0 is active when ON, stop input 1 when ON
 '==============================================================================
 
 DIM zc_cycle, zc_row, zc_i
