@@ -83,7 +83,7 @@ def trajectory_options(with_kind: bool = True) -> Callable:
             click.option("--lift", type=FLOAT, default=20.0, show_default=True, help="Foot lift H, mm."),
             click.option("--period", type=FLOAT, default=1.0, show_default=True, help="Gait cycle T, s."),
             click.option("--duty", type=FLOAT, default=None,
-                         help="Duty factor (stance fraction) in (0, 1). Default: the gait's (trot 0.5)."),
+                         help="Duty factor (stance fraction) in (0, 1). Default: the chosen gait's (trot, pace, bound 0.5; walk 0.75), 0.5 where no gait is chosen."),
             click.option("--backswing", type=FLOAT, default=15.0, show_default=True,
                          help="Quintic backswing S_b after lift-off, mm."),
             click.option("--retraction", type=FLOAT, default=15.0, show_default=True,
@@ -153,7 +153,8 @@ def robot() -> None:
 
 @robot.command("show")
 @robot_option
-@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True)
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True,
+              help="text: the commented TOML robot file; json: every setting, h1 and the assumed list.")
 def robot_show(robot_file: Path | None, fmt: str) -> None:
     """Print the robot in force, with every assumed setting marked."""
     from codegen import robotfile
@@ -182,10 +183,14 @@ def robot_init(file: Path, force: bool) -> None:
 
 @main.command()
 @trajectory_options()
-@click.option("--dt", type=FLOAT, default=0.001, show_default=True, help="Sample period, s.")
-@click.option("--cycles", type=FLOAT, default=1.0, show_default=True, help="Number of gait cycles.")
-@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True)
-@click.option("-o", "--output", default="-", show_default=True, help="Output file, or - for stdout.")
+@click.option("--dt", type=FLOAT, default=0.001, show_default=True,
+              help="Sample period, s: samples at t = k*dt, k = 0 .. round(cycles*T/dt) - 1.")
+@click.option("--cycles", type=FLOAT, default=1.0, show_default=True,
+              help="Gait cycles to sample (may be fractional).")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True,
+              help="csv: header row, repr-exact floats; json: the same columns.")
+@click.option("-o", "--output", default="-", show_default=True,
+              help="Output file (written atomically; a missing directory is created), or - for stdout.")
 @robot_option
 def sample(kind: str, dt: float, cycles: float, fmt: str, output: str, robot_file: Path | None, **kw: Any) -> None:
     """Sample one leg's foot trajectory in its leg frame.
@@ -205,18 +210,24 @@ def sample(kind: str, dt: float, cycles: float, fmt: str, output: str, robot_fil
 @main.command()
 @trajectory_options()
 @click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
-              show_default=True)
-@click.option("--dt", type=FLOAT, default=0.001, show_default=True, help="Sample period, s.")
-@click.option("--cycles", type=FLOAT, default=1.0, show_default=True, help="Number of gait cycles.")
-@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True)
-@click.option("-o", "--output", default="-", show_default=True, help="Output file, or - for stdout.")
+              show_default=True,
+              help="Phase offsets of the legs; also the default --duty (walk 0.75, the others 0.5).")
+@click.option("--dt", type=FLOAT, default=0.001, show_default=True,
+              help="Sample period, s: samples at t = k*dt, k = 0 .. round(cycles*T/dt) - 1.")
+@click.option("--cycles", type=FLOAT, default=1.0, show_default=True,
+              help="Gait cycles to sample (may be fractional).")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True,
+              help="csv: header row, repr-exact floats; json: the same columns.")
+@click.option("-o", "--output", default="-", show_default=True,
+              help="Output file (written atomically; a missing directory is created), or - for stdout.")
 @robot_option
 def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output: str,
            robot_file: Path | None, **kw: Any) -> None:
     """Joint and motor angles of all four legs over a gait.
 
     CSV columns: t,leg,theta1,theta2,motor_hip,motor_knee (s, degrees), one row per leg per sample.
-    motor_hip/motor_knee are crank angles in the leg's own frame, before the motor's direction sign.
+    motor_hip/motor_knee are crank angles in the leg's own frame, before the motor's direction sign
+    and zero offset (pulses: see generate).
     """
     from codegen import gait, report, trajectory
     from codegen.robot import load_robot
@@ -237,7 +248,8 @@ FIGURE_NAMES = ("paths", "displacement", "velocity", "acceleration", "joints", "
 
 @main.command()
 @trajectory_options(with_kind=False)
-@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
+@click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True,
+              help="table: aligned text, 2 decimals; csv and json: full precision.")
 @click.option("--plot", "plot_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also draw the three foot paths (paper Fig. 12) to this .png or .svg file.")
 @click.option("-o", "--output", default="-", show_default=True, help="Output file, or - for stdout.")
@@ -301,23 +313,28 @@ def plot(figure_name: str, kind: str, gait_name: str, output: Path, robot_file: 
 @main.command()
 @trajectory_options()
 @click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
-              show_default=True, help="Gait (single-leg uses only its duty factor).")
+              show_default=True,
+              help="Gait: phase offsets and default --duty (single-leg uses only its duty factor).")
 @click.option("--cycles", type=click.IntRange(min=0), default=10, show_default=True,
-              help="Gait cycles the program plays; 0 = until the stop input.")
+              help="Gait cycles the program plays; 0 = until the robot file's controller.stop_input is on.")
 @click.option("--dt", type=FLOAT, default=0.01, show_default=True,
-              help="Sample period of the pulse table, s (whole servo periods).")
+              help="Sample period of the pulse table, s: a whole number of servo periods "
+                   "(controller.servo_period_s, 0.001 s by default) that divides --period.")
 @click.option("--template", type=click.Choice(["trot", "single-leg", "player"]), default="trot",
-              show_default=True, help="Program to write.")
+              show_default=True,
+              help="trot: the whole robot; single-leg: one leg's two motors (paper section 5, see --leg); "
+                   "player: a resident program that plays a table written over Modbus.")
 @click.option("--leg", type=click.Choice(["LF", "RF", "LH", "RH"]), default="LH", show_default=True,
               help="Leg of the single-leg program.")
 @robot_option
 @click.option("--allow-violations", is_flag=True,
               help="Write the program even if a limit is broken (its header says so).")
 @click.option("--dry-run", is_flag=True, help="Print the summary and write nothing.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="out/NAME.bas: writes NAME.bas, NAME.pulses.csv and NAME.manifest.json.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="out/NAME.bas: writes NAME.bas, NAME.pulses.csv and NAME.manifest.json "
+                   "(a missing directory is created).")
 def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, leg: str,
-             robot_file: Path | None, allow_violations: bool, dry_run: bool, output: Path | None,
+             robot_file: Path | None, allow_violations: bool, dry_run: bool, output: str | None,
              **kw: Any) -> None:
     """Pulse table and ZMC432 Basic program of a trajectory and gait.
 
@@ -377,8 +394,9 @@ def hil_sim(program: Path, pulses_file: Path | None, seconds: float | None, robo
     """Run PROGRAM.bas on the simulated ZMC432 and validate every servo tick.
 
     Uses NAME.pulses.csv and NAME.manifest.json beside the program (the manifest gives the
-    robot, trajectory, gait and cycles); without a pulse table only the checks that need
-    none run. Exit 0 when every check passes, 1 when one fails, 2 on bad input.
+    robot, trajectory, gait and cycles; with --pulses T.pulses.csv and no manifest beside the
+    program, T.manifest.json beside the table); without a pulse table only the checks that
+    need none run. Exit 0 when every check passes, 1 when one fails, 2 on bad input.
     """
     from codegen.errors import ValidationFailed
     from codegen.fileio import atomic_write
@@ -465,12 +483,14 @@ port_option = click.option("--port", "port", required=True, metavar="URL",
 @main.command("upload")
 @click.argument("program", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @port_option
-@click.option("--baud", type=int, default=None, help="Line rate, baud. Default 115200 (ZGL), 38400 with --modbus (assumed).")
+@click.option("--baud", type=click.IntRange(min=1), default=None,
+              help="Line rate, baud. Default 115200 (ZGL), 38400 with --modbus (assumed).")
 @click.option("--run", "run_after", is_flag=True, help="Start the program after the commit.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("--window", type=click.IntRange(1, 256), default=16, show_default=True,
               help="Frames in flight (1 = stop-and-wait).")
-@click.option("--timeout", type=float, default=0.5, show_default=True, help="Reply timeout beyond line time, s.")
+@click.option("--timeout", type=click.FloatRange(min=0, min_open=True), default=0.5, show_default=True,
+              help="Reply timeout beyond line time, s.")
 @click.option("--retries", type=click.IntRange(0, 100), default=16, show_default=True, help="Resends per frame.")
 @click.option("--modbus", is_flag=True, help="Write the pulse table for the resident player over Modbus RTU instead.")
 @click.option("--unit", type=click.IntRange(1, 247), default=1, show_default=True, help="Modbus slave address.")
@@ -581,7 +601,9 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
 @click.option("--baud", type=int, default=115200, show_default=True)
 @click.option("--pulses", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Pulse table; default NAME.pulses.csv beside PROGRAM.")
-@click.option("--seconds", type=float, default=10.0, show_default=True, help="Controller seconds to sample at most.")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Controller seconds to sample at most. Default: as hil sim, 10 or the manifest's "
+                   "cycles plus 10 s when longer.")
 @click.option("--robot", "robot_file", type=click.Path(dir_okay=False, path_type=Path), default=None)
 @click.option("--tolerance", type=float, default=0.0, show_default=True,
               help="Allowed difference of a sample from the replay, pulses.")

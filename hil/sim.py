@@ -252,7 +252,8 @@ def simulate_program(
 
     ``pulses_path`` defaults to ``NAME.pulses.csv`` beside the program (if it
     exists; with no table only the checks that need none run), the manifest to
-    ``NAME.manifest.json``.  ``robot`` defaults to the robot recorded in the
+    ``NAME.manifest.json`` beside the program, else (with ``pulses_path``
+    ``T.pulses.csv`` given) to ``T.manifest.json`` beside the table.  ``robot`` defaults to the robot recorded in the
     manifest, else the built-in robot.  ``inputs_script``: a file in the
     format of the module docstring.  Bad input (unreadable file, parse error,
     malformed table or manifest) raises :class:`ParameterError`; a parse error
@@ -269,6 +270,12 @@ def simulate_program(
 
     manifest: dict[str, Any] | None = None
     mpath = Path(manifest_path) if manifest_path is not None else (default_manifest if default_manifest.exists() else None)
+    if mpath is None and pulses_path is not None:
+        # a renamed or hand-edited program checked against a generated table: the table's manifest
+        beside = Path(pulses_path)
+        beside = beside.with_name(beside.name.removesuffix(".pulses.csv") + ".manifest.json")
+        if beside.name.endswith(".manifest.json") and beside != Path(pulses_path) and beside.exists():
+            mpath = beside
     if mpath is not None:
         try:
             manifest = json.loads(_read_text(mpath, "manifest"))

@@ -907,8 +907,9 @@ def _check_completed_table(trace, q, table, t0, cycles, n_cycles, resident, tol)
         return Check("completed", False, f"resident program stopped by the time limit ({limit}) "
                      f"{'while moving' if not still else f'after {played} of {need} cycle(s)'}: raise --seconds",
                      tick=int(n - 1))
+    of = f"{played} of {cycles} cycle(s)" if cycles else f"{played} full cycle(s) of the table"
     return Check("completed", False, f"the program did not end: stopped by the time limit ({limit}) after "
-                 f"{played} of {n_cycles} cycle(s); raise --seconds or check for an endless loop", tick=int(n - 1))
+                 f"{of}; raise --seconds or check for an endless loop", tick=int(n - 1))
 
 
 def _check_completed_estop(trace) -> Check:

@@ -294,3 +294,18 @@ def test_default_generated_program_passes_with_the_default_time_limit(tmp_path, 
     r = cli_run("hil", "sim", bas)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "10 passed, 0 failed" in r.stdout
+
+
+def test_a_renamed_program_with_pulses_finds_the_tables_manifest(programs, tmp_path):
+    """`hil sim edited.bas --pulses trot.pulses.csv`: no manifest beside the program, so the one
+    beside the table gives the cycles (time limit) and the plan (phase, foot_path), instead of
+    a 10 s limit that cut a 12-cycle program short and two checks silently skipped."""
+    src = _generate(tmp_path, "quintic", "trot", cycles=12)
+    edited = tmp_path / "edited.bas"
+    edited.write_bytes(src.read_bytes())
+    pulses, manifest = companion_paths(src)
+    res = simulate_program(edited, pulses)
+    assert res.manifest_path == manifest and res.cycles == 12
+    names = {c.name: c for c in res.report.checks}
+    assert {"phase", "foot_path"} <= set(names) and res.report.passed, format_report(res)
+    assert "ended" in names["completed"].detail

@@ -149,7 +149,7 @@ def test_hil_serial_detects_a_tampered_table(tmp_path):
 
 def test_sim_serve_pty_subprocess(prog):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    code = "import cli; cli.main(['sim', 'serve', '--pty', '--baud', '115200'])"
+    code = "import faulthandler,signal; faulthandler.register(signal.SIGUSR1, all_threads=True); import cli; cli.main(['sim', 'serve', '--pty', '--baud', '115200'])"
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, env=env)
     try:
@@ -162,8 +162,10 @@ def test_sim_serve_pty_subprocess(prog):
     finally:
         p.send_signal(signal.SIGINT)
         try:
-            p.wait(timeout=5)
-        except subprocess.TimeoutExpired:
+            p.wait(timeout=30)  # generous: a busy 2-core CI machine; it normally exits in ~0.1 s
+        except subprocess.TimeoutExpired:  # hung: dump every thread's stack into the message
+            p.send_signal(signal.SIGUSR1)
+            time.sleep(1)
             p.kill()
             p.wait()
     assert p.returncode == 0, p.stderr.read()
@@ -174,3 +176,76 @@ def test_sim_serve_usage_errors():
     assert r.exit_code == 2
     r = run("sim", "serve", "--tcp", "0", "--faults", "nonsense=1")
     assert r.exit_code == 2 and "unknown fault" in one_line_error(r)
+
+
+def _write_program(tmp_path, robot=None, cycles=2, name="trot"):
+    """Generate a trot program (optionally for another robot) into tmp_path; returns the .bas."""
+    from codegen.gait import get_gait
+    from codegen.render import generate
+    from codegen.robot import default_robot
+    from codegen.trajectory import TrajectoryParams
+
+    robot = robot or default_robot()
+    g = generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"), template="trot",
+                 cycles=cycles)
+    bas = tmp_path / f"{name}.bas"
+    bas.write_bytes(g.bas.encode())
+    (tmp_path / f"{name}.pulses.csv").write_text(g.table.to_csv())
+    (tmp_path / f"{name}.manifest.json").write_text(json.dumps(g.manifest))
+    return bas
+
+
+def test_hil_serial_default_seconds_follow_the_manifest(tmp_path):
+    """12 cycles + approach take 12.9 s: the default time limit is derived from the manifest as in
+    `hil sim` (it used to be a fixed 10 s, so the generated program failed by default)."""
+    bas = _write_program(tmp_path, cycles=12)
+    url, ep = make_sim(speed=50.0)
+    report = tmp_path / "r.json"
+    r = run("hil", "serial", str(bas), "--port", url, "--quiet", "--report", str(report))
+    assert r.exit_code == 0, r.output
+    checks = {c["name"]: c for c in json.loads(report.read_text())["checks"]}
+    assert checks["completed"]["passed"] and "ended" in checks["completed"]["detail"]
+    assert "12 cycle(s)" in checks["segment_ends"]["detail"]
+
+
+def test_hil_serial_too_short_is_reported_as_not_completed(tmp_path):
+    """A sampling window shorter than the program: `completed` fails and says why (it used to
+    claim the program had ended, at the window's last tick)."""
+    bas = _write_program(tmp_path, cycles=2)
+    url, ep = make_sim(speed=50.0)
+    report = tmp_path / "r.json"
+    r = run("hil", "serial", str(bas), "--port", url, "--seconds", "1.5", "--quiet", "--report", str(report))
+    assert r.exit_code == 1
+    checks = {c["name"]: c for c in json.loads(report.read_text())["checks"]}
+    assert checks["samples_match_replay"]["passed"]
+    assert not checks["completed"]["passed"] and "time limit" in checks["completed"]["detail"]
+
+
+def test_hil_serial_takes_the_robot_from_the_manifest(tmp_path):
+    """A program generated for another robot (gear 5) validates against that robot, as in `hil sim`,
+    not against the built-in one."""
+    from codegen.robot import default_robot
+    from hil.sim import robot_from_manifest
+
+    d = default_robot().to_dict()
+    for leg in d["legs"].values():
+        leg["hip"]["gear"] = leg["knee"]["gear"] = 5.0
+    robot = robot_from_manifest(d)
+    bas = _write_program(tmp_path, robot=robot, cycles=1)
+    url, ep = make_sim(speed=50.0)
+    report = tmp_path / "r.json"
+    r = run("hil", "serial", str(bas), "--port", url, "--quiet", "--report", str(report))
+    assert r.exit_code == 0, r.output
+    checks = {c["name"]: c for c in json.loads(report.read_text())["checks"]}
+    assert checks["foot_path"]["passed"] and checks["segment_ends"]["passed"]
+
+
+def test_nonsense_timeouts_baud_and_seconds_are_usage_errors(prog):
+    """`--timeout -1` used to retry 17 times '(-1 s each)', `--baud 0` silently meant 115200."""
+    url, ep = make_sim()
+    for args in (("upload", str(prog), "--port", url, "--timeout", "-1"),
+                 ("upload", str(prog), "--port", url, "--baud", "0"),
+                 ("hil", "serial", str(prog), "--port", url, "--seconds", "0")):
+        r = CliRunner().invoke(cli, list(args))
+        assert r.exit_code == 2, (args, r.output)
+    assert ep.server.committed is None

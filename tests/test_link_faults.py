@@ -28,6 +28,21 @@ def test_noisy_line_upload_completes_and_verifies(seed):
     assert r.retries > 0 and ep.wire.stats["dropped"] > 0
 
 
+def test_noisy_line_at_line_rate_upload_completes():
+    """Paced at 115200 baud, as `sim serve --baud 115200 --faults drop=0.01,corrupt=0.001` runs:
+    frames stay in flight for a while, so a NAK (for any bad frame) or the ACK of a copy sent
+    before a retransmission must not count as another loss of a frame still on the line (that
+    used to exhaust the retries of one frame in most runs)."""
+    url, ep = make_sim(baud=115200, faults=FaultConfig(drop=0.01, corrupt=0.001, seed=3))
+    try:
+        bas = generated()["bas"]
+        r = upload(bas, url, baud=115200, timeout=0.2, retries=16)
+        assert ep.server.committed == bas.encode() and r.committed == ep.server.committed_sha
+        assert r.retries < 10 * r.frames  # a few per frame, not a cascade of spurious resends (~22x before)
+    finally:
+        ep.stop()
+
+
 def test_cut_cable_keeps_previous_program_and_second_run_resumes():
     url, ep = make_sim(faults=FaultConfig(cut_after=4000))
     old = small_program(3, tag=1)

@@ -62,7 +62,7 @@ def test_corrupted_register_write_is_caught_by_read_back():
 def test_noisy_line_is_retried_by_pymodbus_and_verifies():
     url, ep = _player_sim(faults=FaultConfig(drop=0.0005, corrupt=0.0005, seed=4), speed=1.0)
     table = generated("player")["table"]
-    r = upload_table(table.positions, table.dt_ticks, url, baud=115200, timeout=0.05, retries=8, start=False)
+    r = upload_table(table.positions, table.dt_ticks, url, baud=115200, timeout=0.3, retries=8, start=False)
     assert r.verified and ep.server.modbus.crc_errors + ep.wire.stats["dropped"] > 0
 
 

@@ -77,7 +77,14 @@ def test_runtask_with_arguments_and_global_sub():
 
 
 def test_modbus_reg_and_long_are_read_and_written():
+    from hil.controller import SimulatedController
+
     compile_source("MODBUS_REG(3) = 1\nMODBUS_LONG(4) = -5\nx = MODBUS_REG(3) + MODBUS_LONG(4)\n")
+    c = SimulatedController()  # and they do what docs/zbasic-subset.md says (wrap, low word first)
+    c.load("MODBUS_REG(3) = 70000\nMODBUS_LONG(4) = -5\n"
+           "PRINT MODBUS_REG(3), MODBUS_LONG(4), MODBUS_REG(4), MODBUS_REG(5)\n")
+    c.run(1)
+    assert c.console == ["4464\t-5\t65531\t65535"]
 
 
 def test_bom_is_ignored():

@@ -419,6 +419,9 @@ class LinkClient:
         self.last_rx = time.monotonic()
         last_done = -1
         resend: list[_Seg] = []
+        # tx number of the first transmission of each exact byte range: an ACK names a range,
+        # not a transmission, so only the earliest copy of that range is known to be before it
+        first_tx: dict[tuple[int, int], int] = {}
 
         def done_bytes() -> int:
             return min(unacked) if unacked else next_off
@@ -438,6 +441,7 @@ class LinkClient:
                 s.sent_at = now
                 ahead += len(s.frame)
                 s.deadline = now + ahead * self.byte_time + ack_time + self.timeout
+                first_tx.setdefault((s.off, s.end), tx)
                 batch += s.frame
             self._write(bytes(batch))
 
@@ -451,10 +455,11 @@ class LinkClient:
             stats["retries"] += 1
             if s.tries > self.retries:
                 line = data.count(b"\n", 0, s.off) + 1
+                resume = min([s.off, *unacked]) if unacked else s.off
                 raise RetriesExhaustedError(
                     f"program bytes {s.off}..{s.end} (line {line}) not acknowledged after "
                     f"{self.retries} retries ({stats['naks']} bad-checksum NAKs); "
-                    f"{self._kept(previous)}; run again to resume from byte {done_bytes()}")
+                    f"{self._kept(previous)}; run again to resume from byte {resume}")
             off = s.off
             while off < s.end:
                 piece = self._segment(data[:s.end], off, seg_size)
@@ -493,7 +498,9 @@ class LinkClient:
                              if (off <= s.off and s.end <= off + ln) or s.end <= cum]
                     if not acked:
                         continue
-                    newest = max(s.tx for s in acked)
+                    # the ACKed frame left the host no earlier than the first copy of its range;
+                    # a frame retransmitted since may still be on the line, so it is not "lost"
+                    newest = first_tx.get((off, off + ln), 0)
                     for s in acked:
                         del unacked[s.off]
                         if s.tries == 0:
@@ -514,7 +521,9 @@ class LinkClient:
                             f"controller refused program data: error {code} RANGE; {self._kept(previous)}", code)
                     if code == ErrorCode.BAD_FRAME and len(f) > 2:
                         s = unacked.get(hexint(f[2]))
-                        if s is not None and now - s.sent_at > self._line_time(len(s.frame)):
+                        # only once the ACK of its latest copy is overdue (bytes ahead of it on
+                        # the line + its ACK): a NAK for another frame must not resend it again
+                        if s is not None and s.tx < (1 << 62) and now >= s.deadline - self.timeout:
                             lost(s)
             now = time.monotonic()
             for s in [s for s in unacked.values() if now >= s.deadline]:

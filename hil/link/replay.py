@@ -76,15 +76,40 @@ class SerialReport:
         return json.dumps(self.as_dict(), indent=2) + "\n"
 
 
-def _validate(trace: Any, table: Any, robot: Any, manifest: Path | None) -> list[Check]:
+def _manifest_for(path: Path, pulses_path: Path) -> Path | None:
+    """``NAME.manifest.json`` beside the program, else beside the pulse table, if it exists."""
+    from hil.sim import companion_paths
+
+    for m in (companion_paths(path)[1],
+              pulses_path.with_name(pulses_path.name.removesuffix(".pulses.csv") + ".manifest.json")):
+        if m.exists():
+            return m
+    return None
+
+
+def _read_manifest(mpath: Path | None) -> dict[str, Any] | None:
+    if mpath is None:
+        return None
+    try:
+        m = json.loads(mpath.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise LinkError(f"cannot read manifest {mpath}: {exc}") from None
+    if not isinstance(m, dict):
+        raise LinkError(f"manifest {mpath}: expected a JSON object")
+    return m
+
+
+def _validate(trace: Any, table: Any, robot: Any, manifest: dict[str, Any] | None) -> list[Check]:
     from hil.validate import plan_from_manifest, validate  # the simulated-controller issue's validator
 
     planned = cycles = None
-    if manifest is not None and manifest.exists():
-        m = json.loads(manifest.read_text(encoding="utf-8"))
-        planned = plan_from_manifest(m)
-        cycles = m.get("inputs", {}).get("cycles")
-    report = validate(trace, table, robot, planned=planned, cycles=cycles)
+    resident = False
+    if manifest is not None:
+        planned = plan_from_manifest(manifest)
+        inputs = manifest.get("inputs", {}) if isinstance(manifest.get("inputs"), dict) else {}
+        cycles = inputs.get("cycles")
+        resident = inputs.get("template") == "player"
+    report = validate(trace, table, robot, planned=planned, cycles=cycles, resident=resident)
     out = []
     for c in report.checks:
         get = c.get if isinstance(c, dict) else (lambda k, c=c: getattr(c, k))
@@ -93,13 +118,16 @@ def _validate(trace: Any, table: Any, robot: Any, manifest: Path | None) -> list
 
 
 def replay_serial(program: str | Path, port_url: str, *, pulses: str | Path | None = None,
-                  seconds: float = 10.0, baud: int = 115200, robot: Any = None,
+                  seconds: float | None = None, baud: int = 115200, robot: Any = None,
                   tolerance: float = 0.0, timeout: float = 0.5, retries: int = 16,
                   window: int = 16, progress: Callable[[int, int], None] | None = None,
                   min_interval: float = 0.0, print_resolution: float = 1e-4) -> SerialReport:
     """Upload ``program``, run it, sample ``?*DPOS`` for up to ``seconds`` of controller time
     (or until it ends), stop it, and validate (see module doc). ``tolerance`` in pulses.
-    Without ``pulses`` the ``NAME.pulses.csv`` beside the program is used if present.
+    Without ``pulses`` the ``NAME.pulses.csv`` beside the program is used if present; the
+    manifest (``NAME.manifest.json`` beside the program, else beside the table) gives the
+    robot (unless ``robot`` is given), the planned path and the cycles. ``seconds`` None: as
+    ``hil sim``, 10 s or the manifest's cycles plus 10 s, whichever is longer.
     ``min_interval``: least wall seconds between samples (0 = as fast as the line allows).
     ``print_resolution``: resolution of the controller's printed numbers (PRINT shows up to 4
     decimals), so a sample may differ from the replay by half of it on top of ``tolerance``.
@@ -114,18 +142,37 @@ def replay_serial(program: str | Path, port_url: str, *, pulses: str | Path | No
     except UnicodeDecodeError:
         raise ProgramError(f"{path}: not UTF-8 text; nothing sent") from None
     check_program(text, str(path))
+    if seconds is not None and not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds > 0):
+        raise LinkError(f"seconds must be > 0, got {seconds!r}")
     table = None
     pulses_path = Path(pulses) if pulses else path.with_name(path.name.removesuffix(".bas") + ".pulses.csv")
     if pulses is not None or pulses_path.exists():
         from .modbus import load_pulses
         table = load_pulses(pulses_path)
+    manifest = _read_manifest(_manifest_for(path, pulses_path)) if table is not None else None
+    if robot is None:
+        from codegen.errors import ParameterError
+        from codegen.robot import default_robot
+        from hil.sim import robot_from_manifest
+
+        try:
+            robot = robot_from_manifest(manifest["robot"]) if manifest and "robot" in manifest else default_robot()
+        except ParameterError as exc:
+            raise LinkError(str(exc)) from None
+    period = float(robot.controller.servo_period_s)
+    if seconds is None:
+        from hil.sim import DEFAULT_SECONDS, MARGIN_SECONDS
+
+        seconds = DEFAULT_SECONDS
+        cycles = (manifest or {}).get("inputs", {}).get("cycles") if isinstance((manifest or {}).get("inputs"), dict) else None
+        if table is not None and isinstance(cycles, int) and not isinstance(cycles, bool) and cycles > 0:
+            seconds = max(seconds, cycles * table.cycle_ticks * period + MARGIN_SECONDS)
 
     ticks: list[int] = []
     rows: list[list[float]] = []
     wall: list[float] = []
     with LinkClient(port_url, baud=baud, timeout=timeout, retries=retries) as link:
         up = link.upload(data, window=window, progress=progress)
-        period = 0.001
         start_tick = link.run()
         t0 = time.monotonic()
         up.ran = True
@@ -166,14 +213,24 @@ def replay_serial(program: str | Path, port_url: str, *, pulses: str | Path | No
         "servo_period_s": period,
     }
 
-    # local deterministic replay of the same program, to the last sampled tick
+    # local deterministic replay of the same program: first as `hil sim --seconds` would run it
+    # (so `completed` says whether it ended within the sampled time), then, if the controller was
+    # sampled a little past that, on to the last sampled tick for the comparison
     from hil.controller import SimulatedController
+    from hil.zbasic import BasicError
 
-    ref = SimulatedController()
-    ref.load(text, filename=str(path))
-    ref.start()
-    last = int(t.max()) if len(t) else 0
-    ref.advance(max(seconds, (last + 1) * period))  # the whole run, as `hil sim --seconds` would
+    ctl = robot.controller
+    n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)
+    ref = SimulatedController(axes=n_axes, servo_period=period, buffer_capacity=ctl.motion_buffer)
+    try:
+        ref.load(text, filename=str(path))
+        run_trace = ref.run(seconds=seconds)
+        validation = _validate(run_trace, table, robot, manifest) if table is not None else None
+        last = int(t.max()) if len(t) else 0
+        if last > ref.tick:
+            ref.advance((last - ref.tick) * period)
+    except BasicError as exc:
+        raise ProgramError(f"local replay: {exc}") from None
     trace = ref.trace
     tt = np.asarray(trace.ticks, dtype=np.int64)
     td = np.asarray(trace.dpos, dtype=np.float64)
@@ -200,10 +257,8 @@ def replay_serial(program: str | Path, port_url: str, *, pulses: str | Path | No
                 "samples_match_replay", True,
                 f"{len(t)} samples over ticks {int(t[0])}..{int(t[-1])} equal the replay at their ticks "
                 f"(worst {float(err.max()) if err.size else 0.0:.3g}; allowed {tolerance:g} + print resolution {print_resolution:g}/2)"))
-    if table is not None:
-        from codegen.robot import default_robot
-        manifest = pulses_path.with_name(pulses_path.name.removesuffix(".pulses.csv") + ".manifest.json")
-        report.checks.extend(_validate(trace, table, robot or default_robot(), manifest))
+    if validation is not None:
+        report.checks.extend(validation)
     else:
         report.checks.append(Check("pulse_table", True, "no pulse table given or found: table checks skipped"))
     return report
