@@ -484,7 +484,8 @@ port_option = click.option("--port", "port", required=True, metavar="URL",
 @click.argument("program", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @port_option
 @click.option("--baud", type=click.IntRange(min=1), default=None,
-              help="Line rate, baud. Default 115200 (ZGL), 38400 with --modbus (assumed).")
+              help="Line rate, baud. Default 115200 (ZGL); with --modbus the robot file's controller.baud "
+                   "(38400, assumed).")
 @click.option("--run", "run_after", is_flag=True, help="Start the program after the commit.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no summary.")
 @click.option("--window", type=click.IntRange(1, 256), default=16, show_default=True,
@@ -498,17 +499,18 @@ port_option = click.option("--port", "port", required=True, metavar="URL",
               help="Pulse table (.pulses.csv) for --modbus; default NAME.pulses.csv beside PROGRAM.")
 @click.option("--cycles", type=click.IntRange(0, 65535), default=1, show_default=True,
               help="Cycles the player plays (--modbus; 0 = until the stop input).")
+@robot_option
 @_keeps_previous_program_on_interrupt
 def upload_command(program: Path | None, port: str, baud: int | None, run_after: bool, quiet: bool,
                    window: int, timeout: float, retries: int, modbus: bool, unit: int,
-                   pulses: Path | None, cycles: int) -> None:
+                   pulses: Path | None, cycles: int, robot_file: Path | None) -> None:
     """Upload PROGRAM.bas over the ZGL/1 link and commit it (or, with --modbus, a pulse table).
 
     The controller commits only a complete upload whose SHA-256 matches; a cut or failed
     upload leaves the previous program in place and the next run resumes.
     """
     if modbus:
-        from hil.link.modbus import DEFAULT_BAUD, load_pulses, upload_table
+        from hil.link.modbus import load_pulses, upload_table
 
         if pulses is None:
             if program is None:
@@ -517,7 +519,11 @@ def upload_command(program: Path | None, port: str, baud: int | None, run_after:
         table = load_pulses(pulses)
         bar = _Bar("modbus", not quiet)
         try:
-            r = upload_table(table.positions, table.dt_ticks, port, baud=baud or DEFAULT_BAUD, unit=unit,
+            if baud is None:
+                from codegen.robot import load_robot
+
+                baud = load_robot(robot_file).controller.baud
+            r = upload_table(table.positions, table.dt_ticks, port, baud=baud, unit=unit,
                              cycles=cycles, progress=bar)
         finally:
             bar.close()
@@ -559,19 +565,27 @@ def sim_group() -> None:
 @click.option("--run", "run_program", is_flag=True, help="Start --program at once.")
 @click.option("--modbus", is_flag=True, help="Run the resident player program (Modbus RTU path); "
               "--program overrides the generated default player.")
+@robot_option
 @_keeps_previous_program_on_interrupt
 def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str | None, speed: float,
-              program: Path | None, run_program: bool, modbus: bool) -> None:
-    """Serve the simulated controller (ZGL/1 and Modbus RTU slave 1) until interrupted."""
+              program: Path | None, run_program: bool, modbus: bool, robot_file: Path | None) -> None:
+    """Serve the simulated controller (ZGL/1 and Modbus RTU slave 1) until interrupted.
+
+    The controller's axes, servo period and motion buffer come from the robot file.
+    """
+    from codegen.robot import load_robot
+    from hil.controller import controller_for
     from hil.link.faults import FaultConfig
     from hil.link.server import LinkServer, PtyServer, TcpServer, default_player
+
+    ctl = controller_for(load_robot(robot_file))
 
     if use_pty == (tcp_port is not None):
         raise click.UsageError("give exactly one of --pty or --tcp PORT")
     if speed <= 0:
         raise click.UsageError("--speed must be > 0")
     cfg = FaultConfig.parse(faults)
-    server = LinkServer(speed=speed, faults=cfg)
+    server = LinkServer(ctl, speed=speed, faults=cfg)
     if program is not None:
         server.load_program(program.read_bytes(), run=run_program, autorun=modbus)
     elif modbus:

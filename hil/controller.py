@@ -1955,3 +1955,13 @@ def _trap_frac(prof: tuple, j: np.ndarray) -> np.ndarray:
         f = np.clip(s / D, 0.0, 1.0)
     f = np.where(j >= n, 1.0, f)
     return f
+
+
+def controller_for(robot: Any, servo_period: float | None = None) -> "SimulatedController":
+    """A SimulatedController set up as a robot file says: enough axes for its axis map (at least 8),
+    its servo period (s) and motion buffer.  ``servo_period`` overrides the robot's."""
+    ctl = robot.controller
+    n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)
+    return SimulatedController(axes=n_axes,
+                               servo_period=ctl.servo_period_s if servo_period is None else servo_period,
+                               buffer_capacity=ctl.motion_buffer)

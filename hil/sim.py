@@ -259,7 +259,7 @@ def simulate_program(
     malformed table or manifest) raises :class:`ParameterError`; a parse error
     reads ``file:line:col: message``.
     """
-    from hil.controller import SimulatedController
+    from hil.controller import controller_for
     from hil.zbasic import BasicError
 
     program = Path(path)
@@ -309,9 +309,7 @@ def simulate_program(
             seconds = max(seconds, cycles * table.cycle_ticks * table.servo_period + MARGIN_SECONDS)
 
     ctl = robot.controller
-    n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)
-    controller = SimulatedController(axes=n_axes, servo_period=ctl.servo_period_s,
-                                     buffer_capacity=ctl.motion_buffer)
+    controller = controller_for(robot)
     try:
         controller.load(source, filename=str(program))
     except BasicError as exc:

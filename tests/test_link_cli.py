@@ -249,3 +249,20 @@ def test_nonsense_timeouts_baud_and_seconds_are_usage_errors(prog):
         r = CliRunner().invoke(cli, list(args))
         assert r.exit_code == 2, (args, r.output)
     assert ep.server.committed is None
+
+
+def test_sim_serve_refuses_a_malformed_robot_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[controller]\nmotion_buffer = 0\n")
+    r = run("sim", "serve", "--robot", str(bad), "--tcp", "0")
+    assert r.exit_code == 2 and "controller.motion_buffer must be > 0" in one_line_error(r)
+
+
+def test_controller_for_a_robot_follows_its_servo_period_buffer_and_axis_map():
+    from codegen.robot import robot_from_dict
+    from hil.controller import controller_for
+
+    r = robot_from_dict({"controller": {"servo_period_s": 0.002, "motion_buffer": 16},
+                         "legs": {"RH": {"knee": {"axis": 11}}}})
+    c = controller_for(r)
+    assert (c.servo_period, c.buffer_capacity, c.axes) == (0.002, 16, 12)

@@ -216,12 +216,10 @@ def replay_serial(program: str | Path, port_url: str, *, pulses: str | Path | No
     # local deterministic replay of the same program: first as `hil sim --seconds` would run it
     # (so `completed` says whether it ended within the sampled time), then, if the controller was
     # sampled a little past that, on to the last sampled tick for the comparison
-    from hil.controller import SimulatedController
+    from hil.controller import controller_for
     from hil.zbasic import BasicError
 
-    ctl = robot.controller
-    n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)
-    ref = SimulatedController(axes=n_axes, servo_period=period, buffer_capacity=ctl.motion_buffer)
+    ref = controller_for(robot, servo_period=period)
     try:
         ref.load(text, filename=str(path))
         run_trace = ref.run(seconds=seconds)
