@@ -181,16 +181,25 @@ def robot_init(file: Path, force: bool) -> None:
 # ----------------------------------------------------------------------------- sample / angles
 
 
+def sampling_options(f: Callable) -> Callable:
+    """--dt, --cycles, --format and -o, shared by sample and angles."""
+    for o in reversed([
+        click.option("--dt", type=FLOAT, default=0.001, show_default=True,
+                     help="Sample period, s: samples at t = k*dt, k = 0 .. round(cycles*T/dt) - 1."),
+        click.option("--cycles", type=FLOAT, default=1.0, show_default=True,
+                     help="Gait cycles to sample (may be fractional)."),
+        click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True,
+                     help="csv: header row, repr-exact floats; json: the same columns."),
+        click.option("-o", "--output", default="-", show_default=True,
+                     help="Output file (written atomically; a missing directory is created), or - for stdout."),
+    ]):
+        f = o(f)
+    return f
+
+
 @main.command()
 @trajectory_options()
-@click.option("--dt", type=FLOAT, default=0.001, show_default=True,
-              help="Sample period, s: samples at t = k*dt, k = 0 .. round(cycles*T/dt) - 1.")
-@click.option("--cycles", type=FLOAT, default=1.0, show_default=True,
-              help="Gait cycles to sample (may be fractional).")
-@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True,
-              help="csv: header row, repr-exact floats; json: the same columns.")
-@click.option("-o", "--output", default="-", show_default=True,
-              help="Output file (written atomically; a missing directory is created), or - for stdout.")
+@sampling_options
 @robot_option
 def sample(kind: str, dt: float, cycles: float, fmt: str, output: str, robot_file: Path | None, **kw: Any) -> None:
     """Sample one leg's foot trajectory in its leg frame.
@@ -212,14 +221,7 @@ def sample(kind: str, dt: float, cycles: float, fmt: str, output: str, robot_fil
 @click.option("--gait", "gait_name", type=click.Choice(["trot", "walk", "pace", "bound"]), default="trot",
               show_default=True,
               help="Phase offsets of the legs; also the default --duty (walk 0.75, the others 0.5).")
-@click.option("--dt", type=FLOAT, default=0.001, show_default=True,
-              help="Sample period, s: samples at t = k*dt, k = 0 .. round(cycles*T/dt) - 1.")
-@click.option("--cycles", type=FLOAT, default=1.0, show_default=True,
-              help="Gait cycles to sample (may be fractional).")
-@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default="csv", show_default=True,
-              help="csv: header row, repr-exact floats; json: the same columns.")
-@click.option("-o", "--output", default="-", show_default=True,
-              help="Output file (written atomically; a missing directory is created), or - for stdout.")
+@sampling_options
 @robot_option
 def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output: str,
            robot_file: Path | None, **kw: Any) -> None:
