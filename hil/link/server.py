@@ -493,6 +493,21 @@ class _Endpoint:
         self.stop()
 
 
+def _socket_reader(sock: socket.socket) -> Callable[[], bytes | None]:
+    """A non-blocking reader for :meth:`_Endpoint._pump`: b"" for nothing yet, None once closed."""
+
+    def read() -> bytes | None:
+        try:
+            data = sock.recv(65536)
+        except BlockingIOError:
+            return b""
+        except OSError:
+            return None
+        return data if data else None
+
+    return read
+
+
 class PtyServer(_Endpoint):
     """Serves the simulated controller on a new pseudo-terminal; open :attr:`device` with any
     serial tool. The pty's termios speed set by the host is compared with ``baud``: a mismatch
@@ -612,17 +627,8 @@ class TcpServer(_Endpoint):
                 self.wire.replug()
                 self.server.connection_opened()
 
-                def read(conn: socket.socket = conn) -> bytes | None:
-                    try:
-                        data = conn.recv(65536)
-                    except BlockingIOError:
-                        return b""
-                    except OSError:
-                        return None
-                    return data if data else None
-
                 try:
-                    self._pump(conn.fileno(), read, conn.send, on_round=self._refuse_pending)
+                    self._pump(conn.fileno(), _socket_reader(conn), conn.send, on_round=self._refuse_pending)
                 finally:
                     conn.close()
                     self.server.connection_lost()
@@ -666,17 +672,8 @@ class InProcessSim(_Endpoint):
             return host_end
 
     def _run(self, sock: socket.socket, peer_baud: Callable[[], int | None] | None) -> None:
-        def read() -> bytes | None:
-            try:
-                data = sock.recv(65536)
-            except BlockingIOError:
-                return b""
-            except OSError:
-                return None
-            return data if data else None
-
         try:
-            self._pump(sock.fileno(), read, sock.send, peer_baud)
+            self._pump(sock.fileno(), _socket_reader(sock), sock.send, peer_baud)
         except BaseException as exc:  # pragma: no cover
             self.error = exc
         finally:
