@@ -48,25 +48,22 @@ class Group(click.Group):
             return super().invoke(ctx)
 
 
-def finite_float(name: str) -> click.ParamType:
+class FiniteFloat(click.ParamType):
     """A float option that refuses NaN and infinities with a one-line error."""
 
-    class _Finite(click.ParamType):
-        name = "number"
+    name = "number"
 
-        def convert(self, value, param, ctx):  # noqa: D401
-            try:
-                v = float(value)
-            except (TypeError, ValueError):
-                self.fail(f"{value!r} is not a number", param, ctx)
-            if not math.isfinite(v):
-                self.fail(f"{value!r} is not a finite number", param, ctx)
-            return v
-
-    return _Finite()
+    def convert(self, value, param, ctx):  # noqa: D401
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(v):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return v
 
 
-FLOAT = finite_float("number")
+FLOAT = FiniteFloat()
 
 robot_option = click.option(
     "--robot", "robot_file", type=click.Path(dir_okay=False, path_type=Path), default=None,

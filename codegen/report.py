@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
-
 import numpy as np
 
 from .gait import GaitTrack
@@ -16,9 +14,7 @@ ANGLE_COLUMNS = ("t", "leg", "theta1", "theta2", "motor_hip", "motor_knee")
 
 def _rows_csv(header: tuple[str, ...], columns: list[list]) -> str:
     lines = [",".join(header)]
-    lines.extend(",".join(map(repr, row)) if not any(isinstance(v, str) for v in row)
-                 else ",".join(v if isinstance(v, str) else repr(v) for v in row)
-                 for row in zip(*columns))
+    lines.extend(",".join(v if isinstance(v, str) else repr(v) for v in row) for row in zip(*columns))
     return "\n".join(lines) + "\n"
 
 
@@ -58,8 +54,3 @@ def angles_csv(track: GaitTrack) -> str:
 def angles_json(track: GaitTrack) -> str:
     cols = angles_columns(track)
     return json.dumps([dict(zip(ANGLE_COLUMNS, row)) for row in zip(*cols)]) + "\n"
-
-
-def json_number(v: float) -> float | None:
-    """A float for JSON output (NaN/inf become null)."""
-    return float(v) if math.isfinite(v) else None

@@ -13,7 +13,7 @@ import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from .errors import RobotFileError
 
@@ -415,18 +415,3 @@ def load_robot(path: str | Path | None) -> Robot:
         return robot_from_dict(data)
     except RobotFileError as exc:
         raise RobotFileError(f"robot file {p}: {exc}") from None
-
-
-def iter_settings(robot: Robot) -> Iterator[tuple[str, Any]]:
-    """Every setting as (dotted key, value), in a stable order."""
-    for section in ("body", "leg", "linkage", "controller", "physics"):
-        obj = getattr(robot, section)
-        for f in fields(obj):
-            yield f"{section}.{f.name}", getattr(obj, f.name)
-    for leg in robot.legs:
-        yield f"legs.{leg.name}.mirror_x", leg.mirror_x
-        for joint in JOINTS:
-            m = getattr(leg, joint)
-            for f in fields(m):
-                if f.name not in ("leg", "joint"):
-                    yield f"legs.{leg.name}.{joint}.{f.name}", getattr(m, f.name)

@@ -190,10 +190,6 @@ class Trajectory:
         s = self.sample(t)
         return s.x, s.y
 
-    def knot_times(self) -> tuple[float, float]:
-        """Lift-off and touchdown times inside the cycle, s."""
-        return 0.0, self.params.t_swing
-
 
 class BionicQuintic(Trajectory):
     """The paper's piecewise quintic with backswing and retraction (math.md §2.2)."""

@@ -58,7 +58,7 @@ import numpy as np
 
 from .zbasic import BasicError, compile_source
 from .zbasic import names as N
-from .zbasic.compiler import Expr, Instr, Program, Unit
+from .zbasic.compiler import Expr, Instr, Unit
 from .zbasic.runtime_math import ENV as _MATH_ENV
 from .zbasic.runtime_math import BasicRuntimeError, format_number
 

@@ -388,7 +388,6 @@ def console_text(result: SimResult) -> str:
 
 def save_trace(trace: Any, path: str | Path) -> None:
     """Write ``trace`` as ``.npz`` atomically (via :meth:`Trace.save` into memory, then ``atomic_write``)."""
-    import io
     import tempfile
 
     from codegen.fileio import atomic_write

@@ -1017,7 +1017,7 @@ def _check_float_range(ctx: _Ctx, table) -> Check:
     tpeak = float(np.abs(table.positions).max()) if table is not None else None
     return Check("float_range", True,
                  f"largest |position| {_g(peak)} pulses in the trace"
-                 + (f", {_g(tpeak)} in the table" if tpeak is not None else "") + f" < 2**24")
+                 + (f", {_g(tpeak)} in the table" if tpeak is not None else "") + " < 2**24")
 
 
 def _check_accel_runs(ctx: _Ctx) -> Check:

@@ -18,7 +18,7 @@ from cli import serial_command, sim_group, upload_command
 from hil.link.faults import FaultConfig
 from hil.link.server import LinkServer, PtyServer
 
-from link_support import generated, make_sim, small_program, write_generated
+from link_support import make_sim, small_program, write_generated
 
 
 @click.group()

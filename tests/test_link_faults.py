@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from hil.link import server as server_mod
-from hil.link.client import LinkClient, upload
+from hil.link.client import upload
 from hil.link.errors import ControllerResetError, LinkError, NoReplyError
 from hil.link.faults import FaultConfig
 

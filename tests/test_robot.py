@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from codegen.errors import RobotFileError
-from codegen.robot import default_robot, load_robot, lookup, robot_from_dict
+from codegen.robot import load_robot, lookup, robot_from_dict
 from codegen.robotfile import render_toml
 
 
@@ -43,8 +43,7 @@ def test_right_side_motors_face_the_other_way_by_default(robot):
 
 
 def test_a_file_overrides_one_motor(robot):
-    r = robot_from_dict({"legs": {"LH": {"knee": {"axis": 9, "direction": -1}}}, "legs_extra": None} if False else
-                        {"legs": {"LH": {"knee": {"axis": 9, "direction": -1}}}})
+    r = robot_from_dict({"legs": {"LH": {"knee": {"axis": 9, "direction": -1}}}})
     m = r.leg_by_name("LH").knee
     assert (m.axis, m.direction) == (9, -1)
 

@@ -19,7 +19,7 @@ import hashlib
 import os
 import select
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import serial
