@@ -4,14 +4,15 @@ the files of a multi-file program (auto-run tasks, ``RUN "file"`` / ``STOP "file
 
 The ops built here are the IR ops ``let_sys``, ``ctl``, ``get_ch``, ``get_n``, ``run_file``, ``stop_file``,
 ``set_ret`` (``RETURN expr`` in a SUB) and ``vmove``
-(:data:`DEVICE_OPS`); :mod:`.ops` hands them to :meth:`DevicesMixin._build_device_op`.  State is
+(:data:`DEVICE_OPS`), each by a small named builder of :data:`DEVICE_BUILDERS` that :mod:`.ops`
+looks up with its own table.  State is
 created by :meth:`DevicesMixin._devices_reset`, called from ``SimulatedController._reset``.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from codegen.modbus_map import float_registers, registers_float
 from hil.zbasic import names as N
@@ -21,11 +22,11 @@ from .bus import BUS_ATYPES, EthercatBus
 from .planner import _LINREL, MAX_POS
 from .scheduler import _DEAD, _STOP, _UNTIL, _Task
 
-__all__ = ["DEVICE_OPS", "DevicesMixin", "VirtualPort"]
+if TYPE_CHECKING:
+    from hil.zbasic.compiler import Instr
 
-#: IR ops built by :meth:`DevicesMixin._build_device_op`
-DEVICE_OPS = frozenset({"let_sys", "ctl", "get_ch", "get_n", "run_file", "stop_file", "set_ret", "vmove",
-                        "putchar_arr", "print_s", "let_text", "runtask_label"})
+__all__ = ["DEVICE_BUILDERS", "DEVICE_OPS", "DevicesMixin", "VirtualPort"]
+
 
 _SERVO = N.SID["SERVO_PERIOD"]
 _TICKS = N.SID["TICKS"]
@@ -286,190 +287,6 @@ class DevicesMixin:
             return None
         raise BasicRuntimeError(f"internal: unknown controller command {name}")  # pragma: no cover
 
-    # -- ops -------------------------------------------------------------------------------------
-    def _build_device_op(self, ins: Any, pc: int) -> Callable:  # noqa: C901 - one branch per op
-        op, a = ins.op, ins.args
-        nxt = pc + 1
-        C = self
-        G = self._G
-
-        if op == "let_sys":
-            sid, e = a
-            f = self._lam([e])
-
-            def o_sys(t, f=f, sid=sid, nxt=nxt):
-                C._set_sys(sid, f(t, t.L))
-                return nxt
-            return o_sys
-
-        if op == "ctl":
-            name, es, ax, items = a
-            f = self._lam(es, tuple_=True) if es else None
-            fa = self._lam([ax]) if ax is not None else None
-            fmt = self._print_formatter(items) if items is not None else None
-
-            def o_ctl(t, f=f, fa=fa, name=name, fmt=fmt, nxt=nxt):
-                vals = f(t, t.L) if f is not None else ()
-                axn = None if fa is None else C._axis(fa(t, t.L))
-                r = C._ctl(t, name, vals, axn, fmt(t) if fmt is not None else None)
-                if r is not None:
-                    t.ret = r
-                return nxt
-            return o_ctl
-
-        if op == "get_ch":
-            ech, (kind, *tgt) = a
-            fch = self._lam([ech])
-            if kind == "var":
-                (scope, slot), = tgt
-                fi = None
-            else:
-                (scope, slot), ei = tgt
-                fi = self._lam([ei])
-            is_g = scope == "G"
-
-            def o_get(t, fch=fch, fi=fi, is_g=is_g, slot=slot, pc=pc, nxt=nxt):
-                port = C.port(int(fch(t, t.L)))
-                if not port.rx:  # wait for a character (re-runs this op when one arrives)
-                    t.pc = pc
-                    t.state = _UNTIL
-                    t.cond = lambda t_, L_, port=port: -1.0 if port.rx else 0.0
-                    t.cond_dep = 0
-                    t.cond_io = True
-                    t.wake = -1
-                    t.kf_io = C._io_version
-                    return _STOP
-                v = float(port.rx.popleft())
-                if fi is None:
-                    (G if is_g else t.L)[slot] = v
-                else:
-                    arr = G[slot] if is_g else t.L[slot]
-                    j = int(fi(t, t.L))
-                    if not 0 <= j < len(arr):
-                        raise BasicRuntimeError(f"array index {j} out of range 0..{len(arr) - 1}")
-                    arr[j] = v
-                return nxt
-            return o_get
-
-        if op == "get_n":
-            ech, (scope, slot), estart, ecount, (vscope, vslot) = a
-            fch, fstart, fcount = self._lam([ech]), self._lam([estart]), self._lam([ecount])
-
-            def o_getn(t, fch=fch, fstart=fstart, fcount=fcount, is_g=scope == "G", slot=slot, v_g=vscope == "G",
-                       vslot=vslot, nxt=nxt):
-                port = C.port(int(fch(t, t.L)))
-                arr = G[slot] if is_g else t.L[slot]
-                j0, want = int(fstart(t, t.L)), int(fcount(t, t.L))
-                if not 0 <= j0 < len(arr):
-                    raise BasicRuntimeError(f"array index {j0} out of range 0..{len(arr) - 1}")
-                if not 0 <= want <= len(arr) - j0:
-                    raise BasicRuntimeError(f"GET count {want} out of range 0..{len(arr) - j0} (the array's "
-                                            f"elements from {j0})")
-                k = min(want, len(port.rx))
-                for j in range(j0, j0 + k):
-                    arr[j] = float(port.rx.popleft())
-                (G if v_g else t.L)[vslot] = float(k)
-                return nxt
-            return o_getn
-
-        if op == "putchar_arr":
-            ech, (scope, slot), estart, ecount = a
-            fch, fstart, fcount = self._lam([ech]), self._lam([estart]), self._lam([ecount])
-
-            def o_putarr(t, fch=fch, fstart=fstart, fcount=fcount, is_g=scope == "G", slot=slot, nxt=nxt):
-                port = C.port(int(fch(t, t.L)))
-                arr = G[slot] if is_g else t.L[slot]
-                j0, k = int(fstart(t, t.L)), int(fcount(t, t.L))
-                if not (0 <= j0 and 0 <= k and j0 + k <= len(arr)):
-                    raise BasicRuntimeError(f"PUTCHAR array({j0}, {k}): outside the array (size {len(arr)})")
-                out = []
-                for v in arr[j0:j0 + k]:
-                    c = int(v)
-                    if not 0 <= c <= 255:
-                        raise BasicRuntimeError(f"PUTCHAR value {c} out of range 0..255")
-                    out.append(c)
-                port.send(bytes(out))
-                return nxt
-            return o_putarr
-
-        if op == "runtask_label":
-            en, fname, start = a
-            fn = self._lam([en])
-
-            def o_rtlabel(t, fn=fn, fname=fname, start=start, nxt=nxt):
-                C._start_file(fname, int(fn(t, t.L))).pc = start
-                return nxt
-            return o_rtlabel
-
-        if op == "let_text":
-            (scope, slot), data = a
-
-            def o_ltext(t, is_g=scope == "G", slot=slot, data=data, nxt=nxt):
-                arr = G[slot] if is_g else t.L[slot]
-                for j, b in enumerate(data):
-                    arr[j] = float(b)
-                arr[len(data)] = 0.0
-                return nxt
-            return o_ltext
-
-        if op == "print_s":
-            fmt = self._print_formatter(a[0])
-
-            def o_prints(t, fmt=fmt, nxt=nxt):
-                C._emit(fmt(t), t)
-                return nxt
-            return o_prints
-
-        if op == "set_ret":
-            f = self._lam([a[0]])
-
-            def o_setret(t, f=f, nxt=nxt):
-                t.ret = float(f(t, t.L))
-                return nxt
-            return o_setret
-
-        if op == "vmove":
-            ed, ea = a
-            fd = self._lam([ed])
-            fa = self._lam([ea]) if ea is not None else None
-
-            def o_vmove(t, fd=fd, fa=fa, nxt=nxt):
-                d = fd(t, t.L)
-                ax = t.base if fa is None else C._axis(fa(t, t.L))
-                if d not in (1.0, -1.0):
-                    raise BasicRuntimeError(f"VMOVE({format_number(d)}): the direction must be 1 or -1")
-                sp = C._par[_SPEED][ax]
-                if not sp > 0:
-                    raise BasicRuntimeError(f"SPEED of axis {ax} must be > 0 for VMOVE")
-                C._cancel_axis(ax, 2)  # a VMOVE replaces what the axis is doing (instantly; assumed)
-                dist = min(sp * VMOVE_SECONDS, MAX_POS / 2)
-                return C._op_move(t, _LINREL, (d * dist,), float(ax), nxt)
-            return o_vmove
-
-        if op == "run_file":
-            fname, et = a
-            ft = self._lam([et]) if et is not None else None
-
-            def o_runf(t, fname=fname, ft=ft, nxt=nxt):
-                n = int(ft(t, t.L)) if ft is not None else C._free_task()
-                C._start_file(fname, n)
-                return nxt
-            return o_runf
-
-        if op == "stop_file":
-            fname = a[0]
-
-            def o_stopf(t, fname=fname, nxt=nxt):
-                me = False
-                for victim in list(C._tasks.values()):
-                    if victim.file == fname:
-                        C._end_task(victim)
-                        me = me or victim is t
-                return _STOP if me else nxt
-            return o_stopf
-
-        raise BasicRuntimeError(f"internal: unknown op {op}")  # pragma: no cover
-
     def _print_formatter(self, items: list[tuple[str, Any]]) -> Callable:
         """``fmt(t) -> str`` for PRINT items (the console's format: ``,`` a tab, ``;`` or nothing: nothing)."""
         exprs = [it[1] for it in items if it[0] in ("e", "hex", "chr", "text")]
@@ -519,3 +336,253 @@ class DevicesMixin:
         t = self._spawn(n, code, unit, [])
         t.file = fname
         return t
+
+
+# -- the builders of the device ops (see hil.controller.ops) ------------------------------------
+
+def _d_let_sys(C: Any, ins: Instr, pc: int) -> Callable:
+    """A system parameter written (``SERVO_PERIOD``, ``TICKS``, ``WDOG``, ...)."""
+    a = ins.args
+    nxt = pc + 1
+    sid, e = a
+    f = C._lam([e])
+
+    def o_sys(t, f=f, sid=sid, nxt=nxt):
+        C._set_sys(sid, f(t, t.L))
+        return nxt
+    return o_sys
+
+
+def _d_ctl(C: Any, ins: Instr, pc: int) -> Callable:
+    """A controller command (bus, MODBUS_BIT/IEEE, NODE_IO, INVERT_IN, SETCOM, PUTCHAR, PRINT #); a result goes to RETURN."""
+    a = ins.args
+    nxt = pc + 1
+    name, es, ax, items = a
+    f = C._lam(es, tuple_=True) if es else None
+    fa = C._lam([ax]) if ax is not None else None
+    fmt = C._print_formatter(items) if items is not None else None
+
+    def o_ctl(t, f=f, fa=fa, name=name, fmt=fmt, nxt=nxt):
+        vals = f(t, t.L) if f is not None else ()
+        axn = None if fa is None else C._axis(fa(t, t.L))
+        r = C._ctl(t, name, vals, axn, fmt(t) if fmt is not None else None)
+        if r is not None:
+            t.ret = r
+        return nxt
+    return o_ctl
+
+
+def _d_get_ch(C: Any, ins: Instr, pc: int) -> Callable:
+    """``GET #ch, v``: one character from a serial channel (waits for one)."""
+    a = ins.args
+    op = ins.op
+    nxt = pc + 1
+    G = C._G
+    ech, (kind, *tgt) = a
+    fch = C._lam([ech])
+    if kind == "var":
+        (scope, slot), = tgt
+        fi = None
+    else:
+        (scope, slot), ei = tgt
+        fi = C._lam([ei])
+    is_g = scope == "G"
+
+    def o_get(t, fch=fch, fi=fi, is_g=is_g, slot=slot, pc=pc, nxt=nxt):
+        port = C.port(int(fch(t, t.L)))
+        if not port.rx:  # wait for a character (re-runs this op when one arrives)
+            t.pc = pc
+            t.state = _UNTIL
+            t.cond = lambda t_, L_, port=port: -1.0 if port.rx else 0.0
+            t.cond_dep = 0
+            t.cond_io = True
+            t.wake = -1
+            t.kf_io = C._io_version
+            return _STOP
+        v = float(port.rx.popleft())
+        if fi is None:
+            (G if is_g else t.L)[slot] = v
+        else:
+            arr = G[slot] if is_g else t.L[slot]
+            j = int(fi(t, t.L))
+            if not 0 <= j < len(arr):
+                raise BasicRuntimeError(f"array index {j} out of range 0..{len(arr) - 1}")
+            arr[j] = v
+        return nxt
+    return o_get
+
+
+def _d_get_n(C: Any, ins: Instr, pc: int) -> Callable:
+    """``GET #ch, arr(start), count, n``: up to ``count`` characters into an array, the number read into ``n``."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    ech, (scope, slot), estart, ecount, (vscope, vslot) = a
+    fch, fstart, fcount = C._lam([ech]), C._lam([estart]), C._lam([ecount])
+
+    def o_getn(t, fch=fch, fstart=fstart, fcount=fcount, is_g=scope == "G", slot=slot, v_g=vscope == "G",
+               vslot=vslot, nxt=nxt):
+        port = C.port(int(fch(t, t.L)))
+        arr = G[slot] if is_g else t.L[slot]
+        j0, want = int(fstart(t, t.L)), int(fcount(t, t.L))
+        if not 0 <= j0 < len(arr):
+            raise BasicRuntimeError(f"array index {j0} out of range 0..{len(arr) - 1}")
+        if not 0 <= want <= len(arr) - j0:
+            raise BasicRuntimeError(f"GET count {want} out of range 0..{len(arr) - j0} (the array's "
+                                    f"elements from {j0})")
+        k = min(want, len(port.rx))
+        for j in range(j0, j0 + k):
+            arr[j] = float(port.rx.popleft())
+        (G if v_g else t.L)[vslot] = float(k)
+        return nxt
+    return o_getn
+
+
+def _d_putchar_arr(C: Any, ins: Instr, pc: int) -> Callable:
+    """``PUTCHAR #ch, arr(start), count``: bytes of an array to a serial channel."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    ech, (scope, slot), estart, ecount = a
+    fch, fstart, fcount = C._lam([ech]), C._lam([estart]), C._lam([ecount])
+
+    def o_putarr(t, fch=fch, fstart=fstart, fcount=fcount, is_g=scope == "G", slot=slot, nxt=nxt):
+        port = C.port(int(fch(t, t.L)))
+        arr = G[slot] if is_g else t.L[slot]
+        j0, k = int(fstart(t, t.L)), int(fcount(t, t.L))
+        if not (0 <= j0 and 0 <= k and j0 + k <= len(arr)):
+            raise BasicRuntimeError(f"PUTCHAR array({j0}, {k}): outside the array (size {len(arr)})")
+        out = []
+        for v in arr[j0:j0 + k]:
+            c = int(v)
+            if not 0 <= c <= 255:
+                raise BasicRuntimeError(f"PUTCHAR value {c} out of range 0..255")
+            out.append(c)
+        port.send(bytes(out))
+        return nxt
+    return o_putarr
+
+
+def _d_runtask_label(C: Any, ins: Instr, pc: int) -> Callable:
+    """``RUNTASK n, label`` of a file: start the file's main program at ``label`` as task ``n``."""
+    a = ins.args
+    nxt = pc + 1
+    en, fname, start = a
+    fn = C._lam([en])
+
+    def o_rtlabel(t, fn=fn, fname=fname, start=start, nxt=nxt):
+        C._start_file(fname, int(fn(t, t.L))).pc = start
+        return nxt
+    return o_rtlabel
+
+
+def _d_let_text(C: Any, ins: Instr, pc: int) -> Callable:
+    """``arr = "text"``: character codes and a terminating 0 into an array."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    (scope, slot), data = a
+
+    def o_ltext(t, is_g=scope == "G", slot=slot, data=data, nxt=nxt):
+        arr = G[slot] if is_g else t.L[slot]
+        for j, b in enumerate(data):
+            arr[j] = float(b)
+        arr[len(data)] = 0.0
+        return nxt
+    return o_ltext
+
+
+def _d_print_s(C: Any, ins: Instr, pc: int) -> Callable:
+    """``PRINT`` with text, HEX and CHR items."""
+    a = ins.args
+    nxt = pc + 1
+    fmt = C._print_formatter(a[0])
+
+    def o_prints(t, fmt=fmt, nxt=nxt):
+        C._emit(fmt(t), t)
+        return nxt
+    return o_prints
+
+
+def _d_set_ret(C: Any, ins: Instr, pc: int) -> Callable:
+    """``RETURN expr`` in a SUB: the value the caller reads."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam([a[0]])
+
+    def o_setret(t, f=f, nxt=nxt):
+        t.ret = float(f(t, t.L))
+        return nxt
+    return o_setret
+
+
+def _d_vmove(C: Any, ins: Instr, pc: int) -> Callable:
+    """``VMOVE(dir)``: a very long MOVE at SPEED (replaces what the axis is doing)."""
+    a = ins.args
+    nxt = pc + 1
+    ed, ea = a
+    fd = C._lam([ed])
+    fa = C._lam([ea]) if ea is not None else None
+
+    def o_vmove(t, fd=fd, fa=fa, nxt=nxt):
+        d = fd(t, t.L)
+        ax = t.base if fa is None else C._axis(fa(t, t.L))
+        if d not in (1.0, -1.0):
+            raise BasicRuntimeError(f"VMOVE({format_number(d)}): the direction must be 1 or -1")
+        sp = C._par[_SPEED][ax]
+        if not sp > 0:
+            raise BasicRuntimeError(f"SPEED of axis {ax} must be > 0 for VMOVE")
+        C._cancel_axis(ax, 2)  # a VMOVE replaces what the axis is doing (instantly; assumed)
+        dist = min(sp * VMOVE_SECONDS, MAX_POS / 2)
+        return C._op_move(t, _LINREL, (d * dist,), float(ax), nxt)
+    return o_vmove
+
+
+def _d_run_file(C: Any, ins: Instr, pc: int) -> Callable:
+    """``RUN "file" [, task]``: start a file of the program."""
+    a = ins.args
+    nxt = pc + 1
+    fname, et = a
+    ft = C._lam([et]) if et is not None else None
+
+    def o_runf(t, fname=fname, ft=ft, nxt=nxt):
+        n = int(ft(t, t.L)) if ft is not None else C._free_task()
+        C._start_file(fname, n)
+        return nxt
+    return o_runf
+
+
+def _d_stop_file(C: Any, ins: Instr, pc: int) -> Callable:
+    """``STOP "file"``: end the tasks of that file."""
+    a = ins.args
+    nxt = pc + 1
+    fname = a[0]
+
+    def o_stopf(t, fname=fname, nxt=nxt):
+        me = False
+        for victim in list(C._tasks.values()):
+            if victim.file == fname:
+                C._end_task(victim)
+                me = me or victim is t
+        return _STOP if me else nxt
+    return o_stopf
+
+
+#: op name -> builder ``(controller, instruction, pc) -> op``
+DEVICE_BUILDERS: dict[str, Callable[[Any, Instr, int], Callable]] = {
+    "let_sys": _d_let_sys,
+    "ctl": _d_ctl,
+    "get_ch": _d_get_ch,
+    "get_n": _d_get_n,
+    "putchar_arr": _d_putchar_arr,
+    "runtask_label": _d_runtask_label,
+    "let_text": _d_let_text,
+    "print_s": _d_print_s,
+    "set_ret": _d_set_ret,
+    "vmove": _d_vmove,
+    "run_file": _d_run_file,
+    "stop_file": _d_stop_file,
+}
+
+#: IR ops built here
+DEVICE_OPS = frozenset(DEVICE_BUILDERS)

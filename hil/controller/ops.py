@@ -5,6 +5,10 @@ see :mod:`hil.controller.scheduler`), built once at load time; expressions are c
 source text the compiler emitted, with the run-time names of :mod:`hil.controller.contract`
 bound as defaults.  Simple statements are inlined into one function (no call per expression),
 and runs of consecutive TABLE reads become one ``struct`` read.
+
+The builders are a table (:data:`OP_BUILDERS`, and :data:`hil.controller.devices.DEVICE_BUILDERS`
+for the controller's devices) of small named functions, one per IR op, each
+``builder(controller, instruction, pc) -> op``.
 """
 
 from __future__ import annotations
@@ -21,11 +25,11 @@ from hil.zbasic.compiler import Expr, Instr, Unit
 from hil.zbasic.runtime_math import BasicRuntimeError, format_number
 
 from .contract import reads_only_io, used_names
-from .devices import DEVICE_OPS
+from .devices import DEVICE_BUILDERS
 from .planner import _MOVE_KIND, _PTREL, MAX_POS
 from .scheduler import _BUF, _DELAY, _IDLE, _LOADED, _RELOAD, _STOP, _UNTIL, _DEAD, _Halt
 
-__all__ = ["OpBuilderMixin"]
+__all__ = ["OP_BUILDERS", "OpBuilderMixin"]
 
 _DPOS = N.PID["DPOS"]
 
@@ -138,452 +142,605 @@ class OpBuilderMixin:
                                  ins.col, "expression too complex") from None
         return code
 
-    def _build_op(self, ins: Instr, pc: int) -> Callable:  # noqa: C901 - one branch per op
-        op, a = ins.op, ins.args
-        if op in DEVICE_OPS:  # let_sys, ctl, get_ch, run_file, stop_file (hil.controller.devices)
-            return self._build_device_op(ins, pc)
-        nxt = pc + 1
-        C = self
-        G = self._G
+    def _build_op(self, ins: Instr, pc: int) -> Callable:
+        """The op of instruction ``ins`` at ``pc``, from the builder of its IR op."""
+        builder = OP_BUILDERS.get(ins.op) or DEVICE_BUILDERS.get(ins.op)
+        if builder is None:  # pragma: no cover - the compiler emits only ops of the tables
+            raise BasicError(self._program.filename, ins.line, ins.col, f"internal: unknown op {ins.op}")
+        return builder(self, ins, pc)
 
-        if op == "let":
-            (scope, slot), e = a
-            f = self._lam([e])
-            fn = self._inline_op("o_let" if scope == "G" else "o_letl", f"{scope}[{slot}] = {e.src}", f"return {nxt}")
-            if fn is not None:
-                return fn
-            if scope == "G":
-                def o_let(t, f=f, G=G, s=slot, nxt=nxt):
-                    G[s] = f(t, t.L)
-                    return nxt
-                return o_let
 
-            def o_letl(t, f=f, s=slot, nxt=nxt):
-                L = t.L
-                L[s] = f(t, L)
-                return nxt
-            return o_letl
+# -- the builders: one per IR op ---------------------------------------------------------------
+# Each takes the controller ``C``, the instruction and its pc and returns ``op(task) -> next pc``;
+# the closures bind what they use as defaults (local loads are faster than attribute loads).
 
-        if op == "jf":
-            f = self._lam([a[0]])
-            target = a[1]
-            fn = self._inline_op("o_jf", f"return {nxt} if {a[0].src} else {target}")
-            if fn is not None:
-                return fn
+def _b_let(C: Any, ins: Instr, pc: int) -> Callable:
+    """``v = e`` to a global or local slot (inlined when the source compiles)."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    (scope, slot), e = a
+    f = C._lam([e])
+    fn = C._inline_op("o_let" if scope == "G" else "o_letl", f"{scope}[{slot}] = {e.src}", f"return {nxt}")
+    if fn is not None:
+        return fn
+    if scope == "G":
+        def o_let(t, f=f, G=G, s=slot, nxt=nxt):
+            G[s] = f(t, t.L)
+            return nxt
+        return o_let
 
-            def o_jf(t, f=f, target=target, nxt=nxt):
-                return nxt if f(t, t.L) else target
-            return o_jf
+    def o_letl(t, f=f, s=slot, nxt=nxt):
+        L = t.L
+        L[s] = f(t, L)
+        return nxt
+    return o_letl
 
-        if op == "jmp":
-            target = a[0]
-            return lambda t, target=target: target
 
-        if op == "for_init":
-            (scope, slot), ea, eb, ec, ls, ss, exit_ = a
-            f = self._lam([ea, eb, ec], tuple_=True)
-            is_g = scope == "G"
+def _b_jf(C: Any, ins: Instr, pc: int) -> Callable:
+    """Jump to ``target`` when the condition is false (IF / WHILE / loop exits)."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam([a[0]])
+    target = a[1]
+    fn = C._inline_op("o_jf", f"return {nxt} if {a[0].src} else {target}")
+    if fn is not None:
+        return fn
 
-            def o_for(t, f=f, G=G, is_g=is_g, slot=slot, ls=ls, ss=ss, exit_=exit_, nxt=nxt):
-                L = t.L
-                v, lim, st = f(t, L)
-                if is_g:
-                    G[slot] = v
-                else:
-                    L[slot] = v
-                L[ls] = lim
-                L[ss] = st
-                if (v > lim) if st >= 0 else (v < lim):
-                    return exit_
-                return nxt
-            return o_for
+    def o_jf(t, f=f, target=target, nxt=nxt):
+        return nxt if f(t, t.L) else target
+    return o_jf
 
-        if op == "for_next":
-            (scope, slot), ls, ss, body = a
-            if scope == "G":
-                def o_next(t, G=G, slot=slot, ls=ls, ss=ss, body=body, nxt=nxt):
-                    L = t.L
-                    st = L[ss]
-                    v = G[slot] + st
-                    G[slot] = v
-                    if (v <= L[ls]) if st >= 0 else (v >= L[ls]):
-                        return body
-                    return nxt
-                return o_next
 
-            def o_nextl(t, slot=slot, ls=ls, ss=ss, body=body, nxt=nxt):
-                L = t.L
-                st = L[ss]
-                v = L[slot] + st
-                L[slot] = v
-                if (v <= L[ls]) if st >= 0 else (v >= L[ls]):
-                    return body
-                return nxt
-            return o_nextl
+def _b_jmp(C: Any, ins: Instr, pc: int) -> Callable:
+    """Unconditional jump."""
+    a = ins.args
+    target = a[0]
+    return lambda t, target=target: target
 
-        if op == "move":
-            name, es, ax = a
-            kind = _MOVE_KIND[name]
-            f = self._lam(es, tuple_=True)  # (also for the PT ops below: reports "too complex" as always)
-            fa = self._lam([ax]) if ax is not None else None
 
-            if (fa is None and kind <= _PTREL and len(es) >= 2 and es[0].const is not None
-                    and math.isfinite(es[0].const) and round(es[0].const) >= 1):
-                queues = self._queues
-                cap = self.buffer_capacity
-                fp = self._lam(es[1:], tuple_=True)
-                n_c = es[0].const
-                ni_c = round(n_c)
+def _b_for_init(C: Any, ins: Instr, pc: int) -> Callable:
+    """``FOR v = a TO b STEP c``: set the variable, keep limit and step in the frame, skip an empty loop."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    (scope, slot), ea, eb, ec, ls, ss, exit_ = a
+    f = C._lam([ea, eb, ec], tuple_=True)
+    is_g = scope == "G"
 
-                def o_ptmove_n(t, fp=fp, kind=kind, nxt=nxt, queues=queues, cap=cap, n=n_c, ni=ni_c, fsum=sum,
-                               MAXP=MAX_POS):
-                    # a copy of o_ptmove (below; keep the two in step) for a constant tick count (>= 1), the
-                    # generated trot's case: it skips the split evaluation and round(n) per executed move
-                    # (measured a few % of a move-bound run); a shared helper would cost a call per move
-                    pv = fp(t, t.L)
-                    group = t.group
-                    k = len(pv)
-                    sp = fsum(pv)  # NaN check (NaN propagates through the sum)
-                    if k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
-                        return C._op_move(t, kind, (n,) + pv, None, nxt)  # reports the error
-                    if C._latched:
-                        return nxt
-                    q = queues.get(group[0])
-                    if q is None or q.active is None or t.online:
-                        return C._op_move(t, kind, (n,) + pv, None, nxt)
-                    spec = (kind, group if k == len(group) else group[:k], pv, ni)
-                    if len(q.pending) >= cap:  # full buffer: block until a slot frees
-                        t.state = _BUF
-                        t.stash = spec
-                        t.queue = q
-                        t.pc = nxt
-                        return _STOP
-                    q.pending.append(spec)
-                    return nxt
-                return o_ptmove_n
+    def o_for(t, f=f, G=G, is_g=is_g, slot=slot, ls=ls, ss=ss, exit_=exit_, nxt=nxt):
+        L = t.L
+        v, lim, st = f(t, L)
+        if is_g:
+            G[slot] = v
+        else:
+            L[slot] = v
+        L[ls] = lim
+        L[ss] = st
+        if (v > lim) if st >= 0 else (v < lim):
+            return exit_
+        return nxt
+    return o_for
 
-            if fa is None and kind <= _PTREL and len(es) >= 2:
-                queues = self._queues
-                cap = self.buffer_capacity
-                fs = self._lam(es, split=True)
 
-                def o_ptmove(t, fs=fs, kind=kind, nxt=nxt, queues=queues, cap=cap, fsum=sum, MAXP=MAX_POS):
-                    # hot path of streamed MOVE_PT / MOVE_PTABS on the task's group (same checks as _op_move);
-                    # o_ptmove_n above is its copy for a constant tick count: a change here goes there too
-                    n, pv = fs(t, t.L)
-                    group = t.group
-                    k = len(pv)
-                    ni = round(n)
-                    sp = fsum(pv)  # NaN check (NaN propagates through the sum)
-                    if ni < 1 or k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
-                        return C._op_move(t, kind, (n,) + pv, None, nxt)  # reports the error
-                    if C._latched:
-                        return nxt
-                    q = queues.get(group[0])
-                    if q is None or q.active is None or t.online:
-                        return C._op_move(t, kind, (n,) + pv, None, nxt)
-                    spec = (kind, group if k == len(group) else group[:k], pv, ni)
-                    if len(q.pending) >= cap:  # full buffer: block until a slot frees
-                        t.state = _BUF
-                        t.stash = spec
-                        t.queue = q
-                        t.pc = nxt
-                        return _STOP
-                    q.pending.append(spec)
-                    return nxt
-                return o_ptmove
+def _b_for_next(C: Any, ins: Instr, pc: int) -> Callable:
+    """``NEXT``: step the variable and jump back to the body while it is within the limit."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    (scope, slot), ls, ss, body = a
+    if scope == "G":
+        def o_next(t, G=G, slot=slot, ls=ls, ss=ss, body=body, nxt=nxt):
+            L = t.L
+            st = L[ss]
+            v = G[slot] + st
+            G[slot] = v
+            if (v <= L[ls]) if st >= 0 else (v >= L[ls]):
+                return body
+            return nxt
+        return o_next
 
-            def o_move(t, f=f, fa=fa, kind=kind, nxt=nxt):
-                vals = f(t, t.L)
-                axis = None if fa is None else fa(t, t.L)
-                return C._op_move(t, kind, vals, axis, nxt)
-            return o_move
+    def o_nextl(t, slot=slot, ls=ls, ss=ss, body=body, nxt=nxt):
+        L = t.L
+        st = L[ss]
+        v = L[slot] + st
+        L[slot] = v
+        if (v <= L[ls]) if st >= 0 else (v >= L[ls]):
+            return body
+        return nxt
+    return o_nextl
 
-        if op == "let_par":
-            pid, ax, es = a
-            f = self._lam(es, tuple_=True)
-            fa = self._lam([ax]) if ax is not None else None
 
-            def o_par(t, f=f, fa=fa, pid=pid, nxt=nxt):
-                vals = f(t, t.L)
-                if fa is not None:
-                    C._set_par(pid, C._axis(fa(t, t.L)), vals[0])
-                elif len(vals) == 1:
-                    C._set_par(pid, t.base, vals[0])
-                else:
-                    g = t.group
-                    if len(vals) > len(g):
-                        raise BasicRuntimeError(f"{len(vals)} values for a group of {len(g)} axes")
-                    for i, v in enumerate(vals):
-                        C._set_par(pid, g[i], v)
-                return nxt
-            return o_par
+def _b_move(C: Any, ins: Instr, pc: int) -> Callable:
+    """A motion command (MOVE, MOVEABS, MOVE_PT, ...): the PT hot paths on the task's group, else the general one."""
+    a = ins.args
+    nxt = pc + 1
+    name, es, ax = a
+    kind = _MOVE_KIND[name]
+    f = C._lam(es, tuple_=True)  # (also for the PT ops below: reports "too complex" as always)
+    fa = C._lam([ax]) if ax is not None else None
+    if fa is None and kind <= _PTREL and len(es) >= 2:
+        if es[0].const is not None and math.isfinite(es[0].const) and round(es[0].const) >= 1:
+            return _ptmove_const(C, kind, es, nxt)
+        return _ptmove(C, kind, es, nxt)
 
-        if op == "let_arr":
-            (scope, slot), ei, ev = a
-            f = self._lam([ei, ev], tuple_=True)
-            is_g = scope == "G"
+    def o_move(t, f=f, fa=fa, kind=kind, nxt=nxt):
+        vals = f(t, t.L)
+        axis = None if fa is None else fa(t, t.L)
+        return C._op_move(t, kind, vals, axis, nxt)
+    return o_move
 
-            def o_arr(t, f=f, G=G, is_g=is_g, slot=slot, nxt=nxt):
-                i, v = f(t, t.L)
-                arr = G[slot] if is_g else t.L[slot]
-                j = int(i)
-                if not 0 <= j < len(arr):
-                    raise BasicRuntimeError(f"array index {j} out of range 0..{len(arr) - 1}")
-                arr[j] = v
-                return nxt
-            return o_arr
 
-        if op == "let_table":
-            f = self._lam(list(a), tuple_=True)
-            table, n = self.table, self.table_size
+def _ptmove_const(C: Any, kind: int, es: list[Expr], nxt: int) -> Callable:
+    """Streamed MOVE_PT / MOVE_PTABS on the task's group with a constant tick count (>= 1)."""
+    queues = C._queues
+    cap = C.buffer_capacity
+    fp = C._lam(es[1:], tuple_=True)
+    n_c = es[0].const
+    ni_c = round(n_c)
 
-            def o_tab(t, f=f, nxt=nxt):
-                i, v = f(t, t.L)
-                j = int(i)
-                if not 0 <= j < n:
-                    raise BasicRuntimeError(f"TABLE index {j} out of range 0..{n - 1}")
-                with np.errstate(over="ignore", invalid="ignore"):
-                    table[j] = v
-                return nxt
-            return o_tab
+    def o_ptmove_n(t, fp=fp, kind=kind, nxt=nxt, queues=queues, cap=cap, n=n_c, ni=ni_c, fsum=sum,
+                   MAXP=MAX_POS):
+        # a copy of o_ptmove (below; keep the two in step) for a constant tick count (>= 1), the
+        # generated trot's case: it skips the split evaluation and round(n) per executed move
+        # (measured a few % of a move-bound run); a shared helper would cost a call per move
+        pv = fp(t, t.L)
+        group = t.group
+        k = len(pv)
+        sp = fsum(pv)  # NaN check (NaN propagates through the sum)
+        if k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
+            return C._op_move(t, kind, (n,) + pv, None, nxt)  # reports the error
+        if C._latched:
+            return nxt
+        q = queues.get(group[0])
+        if q is None or q.active is None or t.online:
+            return C._op_move(t, kind, (n,) + pv, None, nxt)
+        spec = (kind, group if k == len(group) else group[:k], pv, ni)
+        if len(q.pending) >= cap:  # full buffer: block until a slot frees
+            t.state = _BUF
+            t.stash = spec
+            t.queue = q
+            t.pc = nxt
+            return _STOP
+        q.pending.append(spec)
+        return nxt
+    return o_ptmove_n
 
-        if op == "fill_table":
-            e0, es = a
-            f = self._lam([e0] + list(es), tuple_=True)
-            table, n = self.table, self.table_size
 
-            def o_fill(t, f=f, nxt=nxt):
-                vals = f(t, t.L)
-                j = int(vals[0])
-                k = len(vals) - 1
-                if not (0 <= j and j + k <= n):
-                    raise BasicRuntimeError(f"TABLE({j}, ...) writes {k} values beyond 0..{n - 1}")
-                with np.errstate(over="ignore", invalid="ignore"):
-                    table[j:j + k] = vals[1:]
-                return nxt
-            return o_fill
+def _ptmove(C: Any, kind: int, es: list[Expr], nxt: int) -> Callable:
+    """Streamed MOVE_PT / MOVE_PTABS on the task's group (the tick count an expression)."""
+    queues = C._queues
+    cap = C.buffer_capacity
+    fs = C._lam(es, split=True)
 
-        if op in ("let_mreg", "let_mlong", "let_op"):
-            f = self._lam(list(a), tuple_=True)
-            setter = {"let_mreg": self._set_mreg, "let_mlong": self._set_mlong, "let_op": self._set_op}[op]
+    def o_ptmove(t, fs=fs, kind=kind, nxt=nxt, queues=queues, cap=cap, fsum=sum, MAXP=MAX_POS):
+        # hot path of streamed MOVE_PT / MOVE_PTABS on the task's group (same checks as _op_move);
+        # o_ptmove_n above is its copy for a constant tick count: a change here goes there too
+        n, pv = fs(t, t.L)
+        group = t.group
+        k = len(pv)
+        ni = round(n)
+        sp = fsum(pv)  # NaN check (NaN propagates through the sum)
+        if ni < 1 or k > len(group) or sp != sp or min(pv) < -MAXP or max(pv) > MAXP:
+            return C._op_move(t, kind, (n,) + pv, None, nxt)  # reports the error
+        if C._latched:
+            return nxt
+        q = queues.get(group[0])
+        if q is None or q.active is None or t.online:
+            return C._op_move(t, kind, (n,) + pv, None, nxt)
+        spec = (kind, group if k == len(group) else group[:k], pv, ni)
+        if len(q.pending) >= cap:  # full buffer: block until a slot frees
+            t.state = _BUF
+            t.stash = spec
+            t.queue = q
+            t.pc = nxt
+            return _STOP
+        q.pending.append(spec)
+        return nxt
+    return o_ptmove
 
-            def o_set(t, f=f, setter=setter, nxt=nxt):
-                i, v = f(t, t.L)
-                setter(i, v)
-                return nxt
-            return o_set
 
-        if op == "base":
-            f = self._lam(a[0], tuple_=True)
+def _b_let_par(C: Any, ins: Instr, pc: int) -> Callable:
+    """``PARAM(axis) = v`` or ``PARAM = v1, v2, ...`` across the BASE group."""
+    a = ins.args
+    nxt = pc + 1
+    pid, ax, es = a
+    f = C._lam(es, tuple_=True)
+    fa = C._lam([ax]) if ax is not None else None
 
-            def o_base(t, f=f, nxt=nxt):
-                axes = tuple(C._axis(v) for v in f(t, t.L))
-                if len(set(axes)) != len(axes):
-                    raise BasicRuntimeError("BASE lists an axis twice")
-                t.group = axes
-                t.base = axes[0]
-                return nxt
-            return o_base
+    def o_par(t, f=f, fa=fa, pid=pid, nxt=nxt):
+        vals = f(t, t.L)
+        if fa is not None:
+            C._set_par(pid, C._axis(fa(t, t.L)), vals[0])
+        elif len(vals) == 1:
+            C._set_par(pid, t.base, vals[0])
+        else:
+            g = t.group
+            if len(vals) > len(g):
+                raise BasicRuntimeError(f"{len(vals)} values for a group of {len(g)} axes")
+            for i, v in enumerate(vals):
+                C._set_par(pid, g[i], v)
+        return nxt
+    return o_par
 
-        if op == "delay":
-            f = self._lam([a[0]])
 
-            def o_delay(t, f=f, nxt=nxt):
-                ms = f(t, t.L)
-                if ms < 0:
-                    raise BasicRuntimeError("DELAY time must be >= 0")
-                n = max(1, int(round(ms * 1e-3 / C.servo_period)))
-                t.state = _DELAY
-                t.wake = C.tick + n
-                t.pc = nxt
-                return _STOP
-            return o_delay
+def _b_let_arr(C: Any, ins: Instr, pc: int) -> Callable:
+    """``arr(i) = v`` with the index checked."""
+    a = ins.args
+    nxt = pc + 1
+    G = C._G
+    (scope, slot), ei, ev = a
+    f = C._lam([ei, ev], tuple_=True)
+    is_g = scope == "G"
 
-        if op == "print":
-            items = a[0]
-            exprs = [it[1] for it in items if it[0] == "e"]
-            f = self._lam(exprs, tuple_=True) if exprs else None
-            plan = []
-            for k, v in items:
-                if k == "e" and plan and plan[-1][0] == "e":
-                    # numbers side by side print apart: the vendor's ZAux_Direct_GetTable reads
-                    # "?TABLE(i) TABLE(i+1) ..." as whitespace-separated numbers (H-B)
-                    plan.append(("sep", " "))
-                plan.append((k, v if k != "sep" else ("\t" if v == "," else "")))
+    def o_arr(t, f=f, G=G, is_g=is_g, slot=slot, nxt=nxt):
+        i, v = f(t, t.L)
+        arr = G[slot] if is_g else t.L[slot]
+        j = int(i)
+        if not 0 <= j < len(arr):
+            raise BasicRuntimeError(f"array index {j} out of range 0..{len(arr) - 1}")
+        arr[j] = v
+        return nxt
+    return o_arr
 
-            def o_print(t, f=f, plan=plan, nxt=nxt):
-                vals = f(t, t.L) if f is not None else ()
-                out = []
-                i = 0
-                for k, v in plan:
-                    if k == "e":
-                        out.append(format_number(vals[i]))
-                        i += 1
-                    else:
-                        out.append(v)
-                C._emit("".join(out), t)
-                return nxt
-            return o_print
 
-        if op == "print_star":
-            pid = a[0]
+def _b_let_table(C: Any, ins: Instr, pc: int) -> Callable:
+    """``TABLE(i) = v`` (float32, index checked)."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam(list(a), tuple_=True)
+    table, n = C.table, C.table_size
 
-            def o_star(t, pid=pid, nxt=nxt):
-                C._emit(" ".join(format_number(C.param(N.PARAM_BY_ID[pid].name, i)) for i in range(C.axes)), t)
-                return nxt
-            return o_star
+    def o_tab(t, f=f, nxt=nxt):
+        i, v = f(t, t.L)
+        j = int(i)
+        if not 0 <= j < n:
+            raise BasicRuntimeError(f"TABLE index {j} out of range 0..{n - 1}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            table[j] = v
+        return nxt
+    return o_tab
 
-        if op == "wait_idle":
-            def o_widle(t, nxt=nxt):
-                t.pc = nxt
-                if C._group_idle(t.group):
-                    return nxt
-                if t.online:
-                    raise BasicRuntimeError("WAIT is not allowed online")
-                t.state = _IDLE
-                return _STOP
-            return o_widle
 
-        if op == "wait_loaded":
-            def o_wload(t, nxt=nxt):
-                t.pc = nxt
-                if C._group_loaded(t.group):
-                    return nxt
-                t.state = _LOADED
-                return _STOP
-            return o_wload
+def _b_fill_table(C: Any, ins: Instr, pc: int) -> Callable:
+    """``TABLE(i, v1, v2, ...)``: consecutive TABLE entries from ``i``."""
+    a = ins.args
+    nxt = pc + 1
+    e0, es = a
+    f = C._lam([e0] + list(es), tuple_=True)
+    table, n = C.table, C.table_size
 
-        if op == "wait_until":
-            e = a[0]
-            f = self._lam([e])
+    def o_fill(t, f=f, nxt=nxt):
+        vals = f(t, t.L)
+        j = int(vals[0])
+        k = len(vals) - 1
+        if not (0 <= j and j + k <= n):
+            raise BasicRuntimeError(f"TABLE({j}, ...) writes {k} values beyond 0..{n - 1}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            table[j:j + k] = vals[1:]
+        return nxt
+    return o_fill
 
-            io_only = reads_only_io(e.src, e.dep)
 
-            def o_wuntil(t, f=f, dep=e.dep, io_only=io_only, nxt=nxt):
-                t.pc = nxt
-                if f(t, t.L):
-                    return nxt
-                t.state = _UNTIL
-                t.cond = f
-                t.cond_dep = dep
-                t.cond_io = io_only
-                t.wake = -1
-                t.kf_io = C._io_version
-                return _STOP
-            return o_wuntil
+def _b_let_mreg(C: Any, ins: Instr, pc: int) -> Callable:
+    """``MODBUS_REG(i) = v``, ``MODBUS_LONG(i) = v`` and ``OP(i) = v``: an indexed setter of the controller."""
+    a = ins.args
+    op = ins.op
+    nxt = pc + 1
+    f = C._lam(list(a), tuple_=True)
+    setter = {"let_mreg": C._set_mreg, "let_mlong": C._set_mlong, "let_op": C._set_op}[op]
 
-        if op == "call":
-            name, es = a
-            f = self._lam(es, tuple_=True)
+    def o_set(t, f=f, setter=setter, nxt=nxt):
+        i, v = f(t, t.L)
+        setter(i, v)
+        return nxt
+    return o_set
 
-            def o_call(t, f=f, name=name, nxt=nxt):
-                args = f(t, t.L)
-                code, unit = C._units[name]
-                if len(t.stack) >= 1000:
-                    raise BasicRuntimeError("SUB calls nested too deeply (limit 1000)")
-                t.stack.append((t.code, nxt, t.L, t.unit))
-                t.code, t.unit, t.L, t.pc = code, unit, C._new_frame(unit, list(args)), 0
-                return _RELOAD
-            return o_call
 
-        if op == "gosub":
-            def o_gosub(t, nxt=nxt, ins=ins):
-                if len(t.stack) >= 1000:
-                    raise BasicRuntimeError("GOSUB nested too deeply (limit 1000)")
-                t.stack.append((t.code, nxt, t.L, t.unit))
-                return ins.args[0]
-            return o_gosub
+def _b_base(C: Any, ins: Instr, pc: int) -> Callable:
+    """``BASE(a, b, ...)``: the task's axis group."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam(a[0], tuple_=True)
 
-        if op == "ret":
-            def o_ret(t):
-                if not t.stack:
-                    if t.unit.name == "":
-                        raise BasicRuntimeError("RETURN without GOSUB")
-                    C._end_task(t)
-                    return _STOP
-                t.code, t.pc, t.L, t.unit = t.stack.pop()
-                return _RELOAD
-            return o_ret
+    def o_base(t, f=f, nxt=nxt):
+        axes = tuple(C._axis(v) for v in f(t, t.L))
+        if len(set(axes)) != len(axes):
+            raise BasicRuntimeError("BASE lists an axis twice")
+        t.group = axes
+        t.base = axes[0]
+        return nxt
+    return o_base
 
-        if op == "end":
-            def o_end(t):
-                C._end_task(t)
-                return _STOP
-            return o_end
 
-        if op == "halt":
-            def o_halt(t):
-                C._halted = True
-                C.stop()
-                t.state = _DEAD
-                raise _Halt()
-            return o_halt
+def _b_delay(C: Any, ins: Instr, pc: int) -> Callable:
+    """``DELAY ms``: block the task for whole ticks (at least one)."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam([a[0]])
 
-        if op == "runtask":
-            en, name, es = a
-            f = self._lam([en] + list(es), tuple_=True)
+    def o_delay(t, f=f, nxt=nxt):
+        ms = f(t, t.L)
+        if ms < 0:
+            raise BasicRuntimeError("DELAY time must be >= 0")
+        n = max(1, int(round(ms * 1e-3 / C.servo_period)))
+        t.state = _DELAY
+        t.wake = C.tick + n
+        t.pc = nxt
+        return _STOP
+    return o_delay
 
-            def o_run(t, f=f, name=name, nxt=nxt):
-                vals = f(t, t.L)
-                code, unit = C._units[name]
-                C._spawn(int(vals[0]), code, unit, list(vals[1:]))
-                return nxt
-            return o_run
 
-        if op == "stoptask":
-            f = self._lam([a[0]]) if a[0] is not None else None
+def _b_print(C: Any, ins: Instr, pc: int) -> Callable:
+    """``PRINT`` of numbers and literal text to the console."""
+    a = ins.args
+    nxt = pc + 1
+    items = a[0]
+    exprs = [it[1] for it in items if it[0] == "e"]
+    f = C._lam(exprs, tuple_=True) if exprs else None
+    plan = []
+    for k, v in items:
+        if k == "e" and plan and plan[-1][0] == "e":
+            # numbers side by side print apart: the vendor's ZAux_Direct_GetTable reads
+            # "?TABLE(i) TABLE(i+1) ..." as whitespace-separated numbers (H-B)
+            plan.append(("sep", " "))
+        plan.append((k, v if k != "sep" else ("\t" if v == "," else "")))
 
-            def o_stop(t, f=f, nxt=nxt):
-                n = t.id if f is None else int(f(t, t.L))
-                victim = C._tasks.get(n)
-                if victim is not None:
-                    C._end_task(victim)
-                if victim is t:
-                    return _STOP
-                return nxt
-            return o_stop
+    def o_print(t, f=f, plan=plan, nxt=nxt):
+        vals = f(t, t.L) if f is not None else ()
+        out = []
+        i = 0
+        for k, v in plan:
+            if k == "e":
+                out.append(format_number(vals[i]))
+                i += 1
+            else:
+                out.append(v)
+        C._emit("".join(out), t)
+        return nxt
+    return o_print
 
-        if op == "rapidstop":
-            f = self._lam([a[0]]) if a[0] is not None else None
 
-            def o_rs(t, f=f, nxt=nxt):
-                mode = 0 if f is None else int(f(t, t.L))
-                C._rapidstop(mode)
-                return nxt
-            return o_rs
+def _b_print_star(C: Any, ins: Instr, pc: int) -> Callable:
+    """``PRINT *PARAM``: the parameter of every axis on one line."""
+    a = ins.args
+    nxt = pc + 1
+    pid = a[0]
 
-        if op == "cancel":
-            em, ea = a
-            fm = self._lam([em]) if em is not None else None
-            fa = self._lam([ea]) if ea is not None else None
+    def o_star(t, pid=pid, nxt=nxt):
+        C._emit(" ".join(format_number(C.param(N.PARAM_BY_ID[pid].name, i)) for i in range(C.axes)), t)
+        return nxt
+    return o_star
 
-            def o_cancel(t, fm=fm, fa=fa, nxt=nxt):
-                mode = 0 if fm is None else int(fm(t, t.L))
-                ax = t.base if fa is None else C._axis(fa(t, t.L))
-                C._cancel_axis(ax, mode)
-                return nxt
-            return o_cancel
 
-        if op == "datum":
-            em, ea = a
-            fm = self._lam([em])
-            fa = self._lam([ea]) if ea is not None else None
+def _b_wait_idle(C: Any, ins: Instr, pc: int) -> Callable:
+    """``WAIT IDLE``: block until the task's group has no motion."""
+    nxt = pc + 1
+    def o_widle(t, nxt=nxt):
+        t.pc = nxt
+        if C._group_idle(t.group):
+            return nxt
+        if t.online:
+            raise BasicRuntimeError("WAIT is not allowed online")
+        t.state = _IDLE
+        return _STOP
+    return o_widle
 
-            def o_datum(t, fm=fm, fa=fa, nxt=nxt):
-                mode = int(fm(t, t.L))
-                ax = t.base if fa is None else C._axis(fa(t, t.L))
-                if mode == 0:
-                    C._latched = False
-                elif 1 <= mode <= 9:
-                    C._set_par(_DPOS, ax, 0.0)
-                else:
-                    raise BasicRuntimeError(f"DATUM mode {mode} is not supported")
-                return nxt
-            return o_datum
 
-        if op == "nop":
-            return lambda t, nxt=nxt: nxt
+def _b_wait_loaded(C: Any, ins: Instr, pc: int) -> Callable:
+    """``WAIT LOADED``: block until the group's buffer is empty."""
+    nxt = pc + 1
+    def o_wload(t, nxt=nxt):
+        t.pc = nxt
+        if C._group_loaded(t.group):
+            return nxt
+        t.state = _LOADED
+        return _STOP
+    return o_wload
 
-        raise BasicError(self._program.filename, ins.line, ins.col, f"internal: unknown op {op}")  # pragma: no cover
 
+def _b_wait_until(C: Any, ins: Instr, pc: int) -> Callable:
+    """``WAIT UNTIL cond``: block until the condition holds (re-checked by the scheduler)."""
+    a = ins.args
+    nxt = pc + 1
+    e = a[0]
+    f = C._lam([e])
+
+    io_only = reads_only_io(e.src, e.dep)
+
+    def o_wuntil(t, f=f, dep=e.dep, io_only=io_only, nxt=nxt):
+        t.pc = nxt
+        if f(t, t.L):
+            return nxt
+        t.state = _UNTIL
+        t.cond = f
+        t.cond_dep = dep
+        t.cond_io = io_only
+        t.wake = -1
+        t.kf_io = C._io_version
+        return _STOP
+    return o_wuntil
+
+
+def _b_call(C: Any, ins: Instr, pc: int) -> Callable:
+    """Call a SUB with arguments (new frame)."""
+    a = ins.args
+    nxt = pc + 1
+    name, es = a
+    f = C._lam(es, tuple_=True)
+
+    def o_call(t, f=f, name=name, nxt=nxt):
+        args = f(t, t.L)
+        code, unit = C._units[name]
+        if len(t.stack) >= 1000:
+            raise BasicRuntimeError("SUB calls nested too deeply (limit 1000)")
+        t.stack.append((t.code, nxt, t.L, t.unit))
+        t.code, t.unit, t.L, t.pc = code, unit, C._new_frame(unit, list(args)), 0
+        return _RELOAD
+    return o_call
+
+
+def _b_gosub(C: Any, ins: Instr, pc: int) -> Callable:
+    """``GOSUB label``: push the return point and jump."""
+    nxt = pc + 1
+    def o_gosub(t, nxt=nxt, ins=ins):
+        if len(t.stack) >= 1000:
+            raise BasicRuntimeError("GOSUB nested too deeply (limit 1000)")
+        t.stack.append((t.code, nxt, t.L, t.unit))
+        return ins.args[0]
+    return o_gosub
+
+
+def _b_ret(C: Any, ins: Instr, pc: int) -> Callable:
+    """``RETURN`` from a GOSUB or SUB (ends the task at the main program's top level)."""
+    def o_ret(t):
+        if not t.stack:
+            if t.unit.name == "":
+                raise BasicRuntimeError("RETURN without GOSUB")
+            C._end_task(t)
+            return _STOP
+        t.code, t.pc, t.L, t.unit = t.stack.pop()
+        return _RELOAD
+    return o_ret
+
+
+def _b_end(C: Any, ins: Instr, pc: int) -> Callable:
+    """``END``: the task ends."""
+    def o_end(t):
+        C._end_task(t)
+        return _STOP
+    return o_end
+
+
+def _b_halt(C: Any, ins: Instr, pc: int) -> Callable:
+    """``HALT``: stop the controller."""
+    def o_halt(t):
+        C._halted = True
+        C.stop()
+        t.state = _DEAD
+        raise _Halt()
+    return o_halt
+
+
+def _b_runtask(C: Any, ins: Instr, pc: int) -> Callable:
+    """``RUNTASK n, sub(args)``: start a SUB as task ``n``."""
+    a = ins.args
+    nxt = pc + 1
+    en, name, es = a
+    f = C._lam([en] + list(es), tuple_=True)
+
+    def o_run(t, f=f, name=name, nxt=nxt):
+        vals = f(t, t.L)
+        code, unit = C._units[name]
+        C._spawn(int(vals[0]), code, unit, list(vals[1:]))
+        return nxt
+    return o_run
+
+
+def _b_stoptask(C: Any, ins: Instr, pc: int) -> Callable:
+    """``STOPTASK [n]``: end task ``n`` (default: this task)."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam([a[0]]) if a[0] is not None else None
+
+    def o_stop(t, f=f, nxt=nxt):
+        n = t.id if f is None else int(f(t, t.L))
+        victim = C._tasks.get(n)
+        if victim is not None:
+            C._end_task(victim)
+        if victim is t:
+            return _STOP
+        return nxt
+    return o_stop
+
+
+def _b_rapidstop(C: Any, ins: Instr, pc: int) -> Callable:
+    """``RAPIDSTOP [mode]``: stop every axis."""
+    a = ins.args
+    nxt = pc + 1
+    f = C._lam([a[0]]) if a[0] is not None else None
+
+    def o_rs(t, f=f, nxt=nxt):
+        mode = 0 if f is None else int(f(t, t.L))
+        C._rapidstop(mode)
+        return nxt
+    return o_rs
+
+
+def _b_cancel(C: Any, ins: Instr, pc: int) -> Callable:
+    """``CANCEL [mode] [AXIS(a)]``: cancel the axis' motion."""
+    a = ins.args
+    nxt = pc + 1
+    em, ea = a
+    fm = C._lam([em]) if em is not None else None
+    fa = C._lam([ea]) if ea is not None else None
+
+    def o_cancel(t, fm=fm, fa=fa, nxt=nxt):
+        mode = 0 if fm is None else int(fm(t, t.L))
+        ax = t.base if fa is None else C._axis(fa(t, t.L))
+        C._cancel_axis(ax, mode)
+        return nxt
+    return o_cancel
+
+
+def _b_datum(C: Any, ins: Instr, pc: int) -> Callable:
+    """``DATUM(mode) [AXIS(a)]``: 0 clears the latched error, 1..9 zero DPOS (homing is not simulated)."""
+    a = ins.args
+    nxt = pc + 1
+    em, ea = a
+    fm = C._lam([em])
+    fa = C._lam([ea]) if ea is not None else None
+
+    def o_datum(t, fm=fm, fa=fa, nxt=nxt):
+        mode = int(fm(t, t.L))
+        ax = t.base if fa is None else C._axis(fa(t, t.L))
+        if mode == 0:
+            C._latched = False
+        elif 1 <= mode <= 9:
+            C._set_par(_DPOS, ax, 0.0)
+        else:
+            raise BasicRuntimeError(f"DATUM mode {mode} is not supported")
+        return nxt
+    return o_datum
+
+
+def _b_nop(C: Any, ins: Instr, pc: int) -> Callable:
+    """No operation."""
+    nxt = pc + 1
+    return lambda t, nxt=nxt: nxt
+
+
+#: op name -> builder ``(controller, instruction, pc) -> op``
+OP_BUILDERS: dict[str, Callable[[Any, Instr, int], Callable]] = {
+    "let": _b_let,
+    "jf": _b_jf,
+    "jmp": _b_jmp,
+    "for_init": _b_for_init,
+    "for_next": _b_for_next,
+    "move": _b_move,
+    "let_par": _b_let_par,
+    "let_arr": _b_let_arr,
+    "let_table": _b_let_table,
+    "fill_table": _b_fill_table,
+    "let_mreg": _b_let_mreg,
+    "let_mlong": _b_let_mreg,
+    "let_op": _b_let_mreg,
+    "base": _b_base,
+    "delay": _b_delay,
+    "print": _b_print,
+    "print_star": _b_print_star,
+    "wait_idle": _b_wait_idle,
+    "wait_loaded": _b_wait_loaded,
+    "wait_until": _b_wait_until,
+    "call": _b_call,
+    "gosub": _b_gosub,
+    "ret": _b_ret,
+    "end": _b_end,
+    "halt": _b_halt,
+    "runtask": _b_runtask,
+    "stoptask": _b_stoptask,
+    "rapidstop": _b_rapidstop,
+    "cancel": _b_cancel,
+    "datum": _b_datum,
+    "nop": _b_nop,
+}
