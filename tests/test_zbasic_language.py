@@ -164,16 +164,22 @@ def test_unmodelled_parameter_read_is_refused():
     assert (e.line, e.col) == (1, 5) and "CLUTCH_RATE" in e.message
 
 
-@pytest.mark.parametrize("line, name", [
-    ("CAMBOX(0, 100, 1, 10, 2)", "CAMBOX"),
-    ("MOVECIRC(10, 0, 5, 0, 1)", "MOVECIRC"),
-    ("CONNFRAME(1, 5, 100)", "CONNFRAME"),
-    ("ZV_LATCH(0, 1)", "ZV_LATCH"),
-    ("HMI_SHOWWINDOW(10)", "HMI_SHOWWINDOW"),
-    ("MODBUSM_DES(1, 1, 0)", "MODBUSM_DES"),
-    ("OPEN #10, \"TCP_SERVER\", 4321", "OPEN"),
+@pytest.mark.parametrize("line, name, page", [
+    ("CAMBOX(0, 100, 1, 10, 2)", "CAMBOX", 64),
+    ("MOVECIRC(10, 0, 5, 0, 1)", "MOVECIRC", 26),
+    ("CONNFRAME(1, 5, 100)", "CONNFRAME", 69),
+    ("MODBUSM_DES(1, 1, 0)", "MODBUSM_DES", 167),
+    ("OPEN #10, \"TCP_SERVER\", 4321", "OPEN", 158),
 ])
-def test_unmodelled_commands_are_refused_with_name_and_location(line, name):
+def test_documented_unmodelled_commands_are_refused_with_manual_page_and_location(line, name, page):
+    e = error_of(f"x = 1\nx = 2\n    {line}\n", "cell.bas")
+    assert (e.filename, e.line, e.col) == ("cell.bas", 3, 5)
+    assert e.message.startswith(f"{name} is documented (manual p.{page}) but not modelled")
+
+
+@pytest.mark.parametrize("line, name", [("ZV_LATCH(0, 1)", "ZV_LATCH"), ("HMI_SHOWWINDOW(10)", "HMI_SHOWWINDOW")])
+def test_undocumented_unmodelled_families_are_refused_with_location(line, name):
+    """ZV_ (vision) and HMI_ commands of newer controllers are not in manual V2.7: refused by family."""
     e = error_of(f"x = 1\nx = 2\n    {line}\n", "cell.bas")
     assert (e.filename, e.line, e.col) == ("cell.bas", 3, 5)
     assert name in e.message and "does not model" in e.message

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 #: Named constants.  ``ON``/``OFF`` are 1/0 (as ``IN(n)`` returns); truth values
 #: produced by comparisons are -1 (true) and 0 (false), as on the controller.
@@ -136,8 +137,33 @@ MOVECIRCABSSP MOVECIRC2ABSSP MHELICALSP MHELICALABSSP MOVE_ASYNMOVE INT_CYCLE NO
 UNMODELLED_PREFIXES: tuple[tuple[str, str], ...] = (("ZV_", "vision"), ("HMI_", "HMI"))
 
 
+#: Names the compiler handles itself, outside the tables below (language half of issue 17 adds here).
+LANGUAGE_NAMES: frozenset[str] = frozenset()
+
+#: Names the simulated controller handles by special code in the compiler rather than through a table
+#: (controller half of issue 17 adds here; see /work/notes/zbasic-names.md).
+CONTROLLER_NAMES: frozenset[str] = frozenset()
+
+
+@lru_cache(maxsize=1)
+def modelled_names() -> frozenset[str]:
+    """Every name the simulator models: the tables of this module plus LANGUAGE_NAMES and CONTROLLER_NAMES."""
+    return (BUILTIN_NAMES - UNMODELLED_PARAMS - UNMODELLED_COMMANDS) | LANGUAGE_NAMES | CONTROLLER_NAMES
+
+
 def unmodelled(name: str) -> str | None:
-    """Why ``name`` (upper case) is refused: a phrase for the message, or None when it is not a known unmodelled name."""
+    """Why ``name`` (upper case) is refused: a phrase for the message, or None when the simulator models it
+    or nothing documents it (then it is a user name, or an unknown one).
+
+    A name the vendor's manual documents (:mod:`hil.zbasic.manual`, generated from the manual V2.7) and
+    the simulator does not model is "documented (manual p.N) but not modelled"."""
+    if name in modelled_names():
+        return None
+    from .manual import documented  # lazy: the table is read on the first refusal only
+
+    doc = documented(name)
+    if doc is not None:
+        return f"documented (manual p.{doc[0]}) but not modelled by the simulator ({doc[1]})"
     if name in UNMODELLED_PARAMS:
         return "a controller parameter the simulator does not model"
     if name in UNMODELLED_COMMANDS:
