@@ -766,7 +766,7 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
     click.echo(where)
     mtcp = None
     if modbus_tcp is not None:
-        from hil.link.server import ModbusTcpServer
+        from hil.link.modbus_tcp import ModbusTcpServer
 
         mtcp = ModbusTcpServer(server, port=modbus_tcp).start()
         click.echo(f"modbus-tcp 127.0.0.1:{mtcp.port}")
@@ -775,7 +775,7 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
                "Ctrl-C to stop", err=True)
     sys.stdout.flush()
     try:
-        while ep._thread is not None and ep._thread.is_alive():
+        while ep._thread is not None and ep._thread.is_alive() and (mtcp is None or mtcp.alive):
             time.sleep(0.2)
     except KeyboardInterrupt:
         pass
@@ -785,6 +785,8 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
             mtcp.stop()
     if ep.error is not None:
         fail(f"server stopped: {ep.error}", 1)
+    if mtcp is not None and mtcp.error is not None:
+        fail(f"Modbus TCP server stopped: {type(mtcp.error).__name__}: {mtcp.error}; sim serve ends", 1)
 
 
 @hil_group.command("serial")

@@ -51,7 +51,7 @@ def test_dpos_and_mpos_are_floats_at_10000_and_11000_plus_two_per_axis():
     from pymodbus.client import ModbusTcpClient
 
     from hil.link.modbus_slave import registers_float
-    from hil.link.server import ModbusTcpServer
+    from hil.link.modbus_tcp import ModbusTcpServer
 
     srv = _server("DPOS(3) = 1234.5\r\nDPOS(7) = -99999\r\n")
     srv.advance(time.monotonic() + 0.01)
@@ -69,7 +69,7 @@ def test_dpos_and_mpos_are_floats_at_10000_and_11000_plus_two_per_axis():
 def test_inputs_and_outputs_are_coils_at_10000_and_20000_and_inputs_are_read_only():
     from pymodbus.client import ModbusTcpClient
 
-    from hil.link.server import ModbusTcpServer
+    from hil.link.modbus_tcp import ModbusTcpServer
 
     srv = _server()
     srv.c.set_input(5, 1)
@@ -93,7 +93,7 @@ def test_the_station_address_is_answered_and_no_other():
     from pymodbus.client import ModbusTcpClient
     from pymodbus.exceptions import ModbusIOException
 
-    from hil.link.server import ModbusTcpServer
+    from hil.link.modbus_tcp import ModbusTcpServer
 
     srv = _server(unit=5)
     srv.c.modbus_regs[100] = 4242
@@ -142,7 +142,7 @@ def test_hil_serial_via_modbus_rtu_on_a_pty_against_sim_serve(trot):
 
 
 def test_hil_serial_via_modbus_fails_when_the_controller_runs_another_table(trot, tmp_path):
-    from hil.link.server import ModbusTcpServer
+    from hil.link.modbus_tcp import ModbusTcpServer
 
     lines = trot.read_text().splitlines()
     n = [i for i, ln in enumerate(lines) if ln.startswith("TABLE(")][2]  # a TABLE line past row 0

@@ -5,8 +5,16 @@ pymodbus's own server transports open a port by name; the simulated controller o
 protocol. So the slave uses pymodbus for everything but the byte pump: the RTU frame size
 and CRC (``FramerRTU``), the Modbus TCP MBAP header (``FramerSocket``), request decoding
 (``DecodePDU(is_server=True)``), request execution (each PDU's ``datastore_update``) against
-:class:`RegisterContext`, and response encoding (``buildFrame``). No Modbus framing or CRC is
-written here.
+:class:`RegisterContext`, and response encoding (``buildFrame``). No CRC is written here; the
+MBAP header is split by hand (7 bytes) because pymodbus' ``FramerSocket.decode`` silently merges
+a following byte into a 2-byte request.
+
+Every request addressed to us gets an answer (:func:`answer`): a normal response for the
+function codes of :data:`SUPPORTED_FC`, else a Modbus exception response (ILLEGAL FUNCTION for any
+other code, 0x80..0xFF included; ILLEGAL DATA VALUE for a body pymodbus cannot decode; SLAVE
+DEVICE FAILURE should executing a request ever raise). Only a frame with a bad CRC (RTU) or a
+broken MBAP header (TCP) goes unanswered, as on a real slave. pymodbus' log lines about bad frames
+are bounded by :func:`bound_pymodbus_log`.
 
 The memory map is the ZMC432's as documented (zmc432.md, vendor helper source):
 
@@ -21,12 +29,15 @@ The memory map is the ZMC432's as documented (zmc432.md, vendor helper source):
 
 from __future__ import annotations
 
+import logging
+import struct
+import threading
 from collections.abc import Sequence
 from typing import Any, Callable
 
 from pymodbus.constants import ExcCodes
 from pymodbus.framer import FramerRTU, FramerSocket
-from pymodbus.pdu import DecodePDU
+from pymodbus.pdu import DecodePDU, ExceptionResponse, ModbusPDU
 
 from codegen.modbus_map import float_registers, registers_float  # noqa: F401 - registers_float: also this module's API
 
@@ -41,6 +52,68 @@ FLOAT_WINDOW = 1000
 IN_COIL_BASE, OP_COIL_BASE = 10000, 20000
 #: MODBUS_BIT coils.
 N_BITS = 10000
+#: Longest RTU frame (Modbus over serial line, 6.2.2), bytes.
+MAX_RTU_FRAME = 256
+#: Longest MBAP length field (unit id + PDU of at most 253 bytes).
+MAX_MBAP_LENGTH = 254
+#: pymodbus log records let through per process before the rest are only counted.
+LOG_BUDGET = 20
+
+
+class _LogBudget(logging.Filter):
+    """Lets ``budget`` records through, then one note, then counts the rest (``suppressed``)."""
+
+    def __init__(self, budget: int) -> None:
+        super().__init__()
+        self.budget = budget
+        self.passed = 0
+        self.suppressed = 0
+        self._lock = threading.Lock()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        with self._lock:
+            if self.passed < self.budget:
+                self.passed += 1
+                return True
+            self.suppressed += 1
+            if self.suppressed == 1:
+                record.msg, record.args = ("further pymodbus messages suppressed (at most %d are shown)",
+                                           (self.budget,))
+                return True
+            return False
+
+
+_budget = _LogBudget(LOG_BUDGET)
+
+
+def bound_pymodbus_log() -> _LogBudget:
+    """Bound pymodbus' one-line-per-bad-frame logging (idempotent); returns the filter (its counts)."""
+    log = logging.getLogger("pymodbus.logging")  # the one logger pymodbus' ``Log`` writes to
+    if _budget not in log.filters:
+        log.addFilter(_budget)
+    return _budget
+
+
+def answer(context: "RegisterContext", decoder: DecodePDU, body: bytes) -> ModbusPDU:
+    """The response PDU to one request PDU ``body`` (function code and data), never an exception.
+
+    A function code outside :data:`SUPPORTED_FC` (0x80..0xFF, FC 8 with any sub-function, ...) gets
+    ILLEGAL FUNCTION, a body pymodbus cannot decode ILLEGAL DATA VALUE, a request whose execution
+    raises SLAVE DEVICE FAILURE (the server keeps serving).
+    """
+    fc = body[0] if body else 0
+    if fc not in SUPPORTED_FC:
+        return ExceptionResponse(fc, ExcCodes.ILLEGAL_FUNCTION)
+    try:
+        pdu = decoder.decode(body)
+    except Exception:  # noqa: BLE001 - pymodbus raises assorted errors on malformed bodies
+        pdu = None
+    if pdu is None:
+        return ExceptionResponse(fc, ExcCodes.ILLEGAL_VALUE)
+    try:
+        return _run_sync(pdu.datastore_update(context, context.unit))
+    except Exception:  # noqa: BLE001 - contain it: one request fails, the slave lives on
+        return ExceptionResponse(fc, ExcCodes.DEVICE_FAILURE)
 
 
 def _run_sync(coro: Any) -> Any:
@@ -183,6 +256,10 @@ class RegisterContext:
         return None
 
 
+def _printable(byte: int) -> bool:
+    return 0x20 <= byte <= 0x7E
+
+
 class ModbusSlave:
     """Decodes RTU requests addressed to ``unit`` from a byte buffer and answers them."""
 
@@ -192,45 +269,61 @@ class ModbusSlave:
         self.framer = FramerRTU(self.decoder)
         self.requests = 0
         self.crc_errors = 0
+        bound_pymodbus_log()
 
     def looks_like_request(self, buf: bytes | bytearray) -> bool | None:
-        """True if ``buf`` starts like a request to our unit, False if not, None if too short."""
+        """True if ``buf`` starts like a request to our unit, False if not, None if too short.
+
+        A ZGL/1 line on the same port is printable text, so a buffer that starts with our unit
+        byte is a request when that byte is not printable (the default ADDRESS 1: any function
+        code); for a printable ADDRESS (32..126), only when the function code is one we answer
+        or not printable itself.
+        """
         if not buf:
             return None
         if buf[0] != self.context.unit:
             return False
+        if not _printable(buf[0]):
+            return True
         if len(buf) < 2:
             return None
-        return buf[1] in SUPPORTED_FC
+        return buf[1] in SUPPORTED_FC or not _printable(buf[1])
+
+    def _frame_size(self, buf: bytes) -> int:
+        """Bytes of the frame at the start of ``buf`` (0: need more). pymodbus knows the size of
+        every defined function code; for any other, the first length whose CRC matches."""
+        if len(buf) < 4:
+            return 0
+        try:
+            pdu_class = self.decoder.lookupPduClass(buf)
+            size = pdu_class.calculateRtuFrameSize(buf) if pdu_class is not None else None
+        except (IndexError, struct.error):  # its size field not received yet
+            return 0
+        if size is not None:
+            return size if size and len(buf) >= size else 0
+        for size in range(4, min(len(buf), MAX_RTU_FRAME) + 1):
+            if FramerRTU.check_CRC(buf[:size - 2], (buf[size - 2] << 8) | buf[size - 1]):
+                return size
+        return 1 if len(buf) >= MAX_RTU_FRAME else 0  # no frame in 256 bytes: resynchronise
 
     def try_frame(self, buf: bytes) -> tuple[int, bytes | None]:
         """Handle one request at the start of ``buf``.
 
         Returns (bytes consumed, response frame or None); (0, None) means "need more bytes".
-        A frame with a bad CRC is consumed without a reply (the master times out and retries).
+        A frame with a bad CRC is consumed without a reply (the master times out and retries);
+        every other one gets a response or an exception response (:func:`answer`).
         """
-        pdu_class = self.decoder.lookupPduClass(buf)
-        if pdu_class is None:
-            return 1, None
-        size = pdu_class.calculateRtuFrameSize(buf)
-        if not size or len(buf) < size:
-            return 0, None
+        size = self._frame_size(buf)
+        if size < 4:
+            return size, None
         frame = buf[:size]
         crc = (frame[-2] << 8) | frame[-1]
         if not FramerRTU.check_CRC(frame[:-2], crc):
             self.crc_errors += 1
             return size, None
-        try:
-            pdu = self.decoder.decode(frame[1:-2])
-        except Exception:  # malformed request body: drop it like a bad CRC
-            pdu = None
-        if pdu is None:
-            self.crc_errors += 1
-            return size, None
-        pdu.dev_id = frame[0]
         self.requests += 1
-        response = _run_sync(pdu.datastore_update(self.context, pdu.dev_id))
-        response.dev_id = pdu.dev_id
+        response = answer(self.context, self.decoder, bytes(frame[1:-2]))
+        response.dev_id = frame[0]
         response.transaction_id = 0
         return size, self.framer.buildFrame(response)
 
@@ -245,29 +338,33 @@ class ModbusTcpSlave:
         self.framer = FramerSocket(self.decoder)
         self.requests = 0
         self.bad = 0
+        bound_pymodbus_log()
 
-    def feed(self, buf: bytearray, lock: Any) -> bytes:
-        """Consume every complete request in ``buf`` (in place); return the responses."""
+    def feed(self, buf: bytearray, lock: Any) -> bytes | None:
+        """Consume every complete request in ``buf`` (in place); return the responses.
+
+        None means the byte stream has lost its framing (an MBAP length beyond 254 bytes or below 2):
+        the caller closes the connection, as there is no way to find the next request.
+        A frame with a protocol id other than 0 or for another unit is consumed unanswered.
+        """
         out = bytearray()
-        while len(buf) >= FramerSocket.MIN_SIZE:
-            size = int.from_bytes(buf[4:6], "big") + 6
-            if len(buf) < size:
-                break
-            frame = bytes(buf[:size])
-            del buf[:size]
-            try:
-                _used, pdu = self.framer.handleFrame(frame, 0, 0)
-            except Exception:  # undecodable request: drop it
-                pdu = None
-            if pdu is None:
+        while len(buf) >= 7:
+            tid, pid, length, unit = int.from_bytes(buf[0:2], "big"), int.from_bytes(buf[2:4], "big"), \
+                int.from_bytes(buf[4:6], "big"), buf[6]
+            if not 2 <= length <= MAX_MBAP_LENGTH:
                 self.bad += 1
-                continue
-            if pdu.dev_id not in (self.context.unit, 0, 255):
+                return None
+            if len(buf) < 6 + length:
+                break
+            body = bytes(buf[7:6 + length])
+            del buf[:6 + length]
+            if pid != 0 or unit not in (self.context.unit, 0, 255):
+                self.bad += pid != 0
                 continue
             self.requests += 1
             with lock:
-                response = _run_sync(pdu.datastore_update(self.context, self.context.unit))
-            response.dev_id = pdu.dev_id
-            response.transaction_id = pdu.transaction_id
+                response = answer(self.context, self.decoder, body)
+            response.dev_id = unit
+            response.transaction_id = tid
             out += self.framer.buildFrame(response)
         return bytes(out)

@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 from .faults import FaultConfig, Wire
 from .frames import PROTOCOL, Frame, decode_frame, encode_frame, escape, hexint, unescape
-from .modbus_slave import ModbusSlave, ModbusTcpSlave, RegisterContext
+from .modbus_slave import ModbusSlave, RegisterContext
 from .protocol import ERROR_TEXT, MAX_PROGRAM_BYTES, MAX_SEGMENT, MAX_STAGED, UID_LEN, ErrorCode
 
 _TERM = re.compile(rb"[\r\n]")
@@ -794,82 +794,6 @@ class InProcessSim(_Endpoint):
         finally:
             sock.close()
             self.server.connection_lost()
-
-
-class ModbusTcpServer:
-    """Serves the simulated controller as a Modbus TCP slave on a loopback port (any number of
-    clients; station address = the server's ``unit``). It shares the controller, its lock and
-    its clock with the other transports of the same :class:`LinkServer`."""
-
-    poll_interval = 0.005  #: s, longest sleep of the loop while idle
-
-    def __init__(self, server: LinkServer, port: int = 0, host: str = "127.0.0.1") -> None:
-        self.server = server
-        self.slave = ModbusTcpSlave(server.context)
-        self.sock = socket.create_server((host, port))
-        self.sock.setblocking(False)
-        self.host, self.port = self.sock.getsockname()[:2]
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.error: BaseException | None = None
-
-    def start(self) -> "ModbusTcpServer":
-        self._thread = threading.Thread(target=self._run, name=f"zmcsim-modbus-tcp {self.port}", daemon=True)
-        self._thread.start()
-        return self
-
-    def _run(self) -> None:
-        clients: dict[socket.socket, bytearray] = {}
-        try:
-            while not self._stop.is_set():
-                r, _, _ = select.select([self.sock, *clients], [], [], self.poll_interval)
-                self.server.advance(time.monotonic())
-                for s in r:
-                    if s is self.sock:
-                        try:
-                            conn, _ = self.sock.accept()
-                        except BlockingIOError:
-                            continue
-                        conn.setblocking(True)
-                        clients[conn] = bytearray()
-                        continue
-                    try:
-                        data = s.recv(65536)
-                    except OSError:
-                        data = b""
-                    if not data:
-                        clients.pop(s, None)
-                        s.close()
-                        continue
-                    buf = clients[s]
-                    buf += data
-                    reply = self.slave.feed(buf, self.server.lock)
-                    if reply:
-                        try:
-                            s.sendall(reply)
-                        except OSError:
-                            clients.pop(s, None)
-                            s.close()
-        except BaseException as exc:  # pragma: no cover - reported by the caller
-            self.error = exc
-        finally:
-            for s in clients:
-                s.close()
-            self.sock.close()
-
-    def stop(self) -> None:
-        """Stop serving and close every connection."""
-        self._stop.set()
-        if self._thread is not None and self._thread is not threading.current_thread():
-            self._thread.join(timeout=5)
-        else:
-            self.sock.close()
-
-    def __enter__(self) -> "ModbusTcpServer":
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.stop()
 
 
 def default_player() -> str:

@@ -1,0 +1,185 @@
+"""The simulated controller as a Modbus TCP slave on a loopback port (``sim serve --modbus-tcp``).
+
+One thread runs a :mod:`selectors` loop (epoll on Linux: no ``select`` limit of 1024
+descriptors) over the listening socket and every client. Sockets are non-blocking and each
+client has its own send buffer, so a client that sends but never reads only fills its own
+buffer: past :data:`MAX_PENDING_OUT` bytes the server stops reading that client's requests
+(back-pressure) and keeps serving everyone else. At most ``max_clients`` connections are served
+at once; a further one is accepted and closed at once (the refusal; it is counted in
+``refused``). Requests are answered by :class:`~hil.link.modbus_slave.ModbusTcpSlave` (a
+response or a Modbus exception response for every request).
+
+The loop never lets an error pass silently: an error in one client's handling closes that
+client; anything else ends the loop with :attr:`ModbusTcpServer.error` set and
+:attr:`ModbusTcpServer.alive` false, which ``sim serve`` reports and exits on.
+"""
+
+from __future__ import annotations
+
+import errno
+import selectors
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from .modbus_slave import ModbusTcpSlave
+
+#: Connections served at once by default; one more is refused.
+MAX_CLIENTS = 64
+#: Bytes of unread responses one client may have queued before its requests stop being read.
+MAX_PENDING_OUT = 64 * 1024
+#: Bytes of unanswered request data kept per client (a few whole MBAP frames).
+MAX_PENDING_IN = 4 * 1024
+
+
+@dataclass
+class _Client:
+    sock: socket.socket
+    rx: bytearray = field(default_factory=bytearray)
+    tx: bytearray = field(default_factory=bytearray)
+
+
+class ModbusTcpServer:
+    """Serves the simulated controller as a Modbus TCP slave (station address = the server's
+    ``unit``) to up to ``max_clients`` clients at once. It shares the controller, its lock and
+    its clock with the other transports of the same :class:`~hil.link.server.LinkServer`."""
+
+    poll_interval = 0.005  #: s, longest sleep of the loop while idle
+
+    def __init__(self, server: Any, port: int = 0, host: str = "127.0.0.1",
+                 max_clients: int = MAX_CLIENTS) -> None:
+        self.server = server
+        self.slave = ModbusTcpSlave(server.context)
+        self.max_clients = int(max_clients)
+        self.sock = socket.create_server((host, port), backlog=128)
+        self.sock.setblocking(False)
+        self.host, self.port = self.sock.getsockname()[:2]
+        self.refused = 0    #: connections refused because max_clients were being served
+        self.dropped = 0    #: connections closed because their byte stream lost its framing
+        self._clients: dict[int, _Client] = {}
+        self._sel = selectors.DefaultSelector()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def start(self) -> "ModbusTcpServer":
+        self._sel.register(self.sock, selectors.EVENT_READ)
+        self._thread = threading.Thread(target=self._run, name=f"zmcsim-modbus-tcp {self.port}", daemon=True)
+        self._thread.start()
+        return self
+
+    @property
+    def alive(self) -> bool:
+        """True while the serving thread runs."""
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def clients(self) -> int:
+        """Connections being served now."""
+        return len(self._clients)
+
+    def stop(self) -> None:
+        """Stop serving and close every connection."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5)
+        else:
+            self.sock.close()
+
+    def __enter__(self) -> "ModbusTcpServer":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+    # ------------------------------------------------------------------ the loop
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                events = self._sel.select(self.poll_interval)
+                self.server.advance(time.monotonic())
+                for key, mask in events:
+                    if key.fileobj is self.sock:
+                        self._accept()
+                    else:
+                        self._service(key.fileobj, mask)
+        except BaseException as exc:  # noqa: BLE001 - reported through .error / .alive
+            self.error = exc
+        finally:
+            for c in list(self._clients.values()):
+                self._close(c)
+            self._sel.close()
+            self.sock.close()
+
+    def _accept(self) -> None:
+        """Accept every waiting connection; refuse those beyond ``max_clients``."""
+        for _ in range(128):
+            try:
+                conn, _ = self.sock.accept()
+            except BlockingIOError:
+                return
+            except OSError as exc:  # out of descriptors: leave them waiting, retry on the next round
+                if exc.errno in (errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM):
+                    time.sleep(self.poll_interval)
+                    return
+                raise
+            if len(self._clients) >= self.max_clients:
+                self.refused += 1
+                conn.close()
+                continue
+            conn.setblocking(False)
+            self._clients[conn.fileno()] = _Client(conn)
+            self._sel.register(conn, selectors.EVENT_READ)
+
+    def _service(self, sock: Any, mask: int) -> None:
+        c = self._clients.get(sock.fileno())
+        if c is None:
+            return
+        try:
+            if mask & selectors.EVENT_WRITE:
+                self._flush(c)
+            if mask & selectors.EVENT_READ and not self._receive(c):
+                self._close(c)
+                return
+            self._rearm(c)
+        except OSError:  # reset by the peer, broken pipe: that client only
+            self._close(c)
+
+    def _receive(self, c: _Client) -> bool:
+        """Read and answer what ``c`` sent; False when it closed or lost its framing."""
+        data = c.sock.recv(MAX_PENDING_IN)
+        if not data:
+            return False
+        c.rx += data
+        reply = self.slave.feed(c.rx, self.server.lock)
+        if reply is None or len(c.rx) > MAX_PENDING_IN:
+            self.dropped += 1
+            return False
+        c.tx += reply
+        self._flush(c)
+        return True
+
+    def _flush(self, c: _Client) -> None:
+        if c.tx:
+            try:
+                sent = c.sock.send(c.tx)
+            except BlockingIOError:
+                sent = 0
+            del c.tx[:sent]
+
+    def _rearm(self, c: _Client) -> None:
+        """Read while the client's queued responses are below MAX_PENDING_OUT; write while any wait."""
+        want = (selectors.EVENT_READ if len(c.tx) < MAX_PENDING_OUT else 0) | \
+            (selectors.EVENT_WRITE if c.tx else 0)
+        self._sel.modify(c.sock, want or selectors.EVENT_WRITE)
+
+    def _close(self, c: _Client) -> None:
+        self._clients.pop(c.sock.fileno(), None)
+        try:
+            self._sel.unregister(c.sock)
+        except (KeyError, ValueError):
+            pass
+        c.sock.close()
