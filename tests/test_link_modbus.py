@@ -96,3 +96,24 @@ def test_modbus_over_tcp_loopback():
         table = generated("player")["table"]
         r = upload_table(table.positions, table.dt_ticks, f"socket://127.0.0.1:{tcp.port}", baud=115200)
         assert r.verified and r.started
+
+
+def test_hil_serial_via_modbus_fails_in_one_line_when_dpos_replies_come_back_short(tmp_path):
+    """Issue 18 item 5: a peer whose DPOS replies hold fewer registers than asked, once the start
+    flag is written, is a clean failure (exit 1, one line), not an IndexError (exit 70)."""
+    from fake_zmotion import support
+    from hil.link.modbus_tcp import ModbusTcpServer
+
+    from link_support import entry_run
+
+    trot = support.c1_program(tmp_path, "trot", cycles=1)
+    server = LinkServer(speed=4.0)
+    server.load_program(trot.read_text(), run=True)
+    full = server.context.read_registers
+    server.context.read_registers = lambda start, count: (
+        full(start, count)[:-1] if server.context.writes and count > 1 else full(start, count))
+    with ModbusTcpServer(server).start() as ep:
+        r = entry_run("hil", "serial", trot, "--via", "modbus", "--ip", f"127.0.0.1:{ep.port}")
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.count("\n") == 1 and "answered the DPOS read of 16 registers with 15" in r.stderr
+    assert server.context.writes >= 1  # it failed after the start flag was written

@@ -172,6 +172,18 @@ class _Bus:
             self.write(start + h, values[h:])
 
 
+def dpos_floats(registers: list[int], axes: int, source: str) -> list[float]:
+    """DPOS(0) .. DPOS(axes-1), units, from the registers read at ``DPOS_BASE`` (two per axis,
+    IEEE-754 single, low word first). A reply that holds another number of registers than the
+    ``2·axes`` asked is a :class:`VerifyError` (exit 1) naming ``source``, never an IndexError."""
+    from .modbus_slave import registers_float
+
+    if len(registers) != 2 * axes:
+        raise VerifyError(f"{source} answered the DPOS read of {2 * axes} registers with {len(registers)}: "
+                          "the reply is short or garbled; the run is not checked")
+    return [registers_float(registers[2 * i], registers[2 * i + 1]) for i in range(axes)]
+
+
 #: MODBUS_REG registers of a ZMC432 (assumed 10000: 0..9999; from 10000 on the Modbus map holds
 #: the read-only DPOS/MPOS floats, zmc432.md).
 DEFAULT_REGISTERS = 10000

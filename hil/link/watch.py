@@ -36,7 +36,7 @@ import numpy as np
 from codegen.banner import BANNER_PREFIX
 
 from .errors import LinkError, NoReplyError
-from .modbus_slave import DPOS_BASE, registers_float
+from .modbus_slave import DPOS_BASE
 from .replay import Check  # one check of the watch report: the same record as the serial replay's
 
 #: Samples kept at most (bounds memory and the matcher's work).
@@ -171,8 +171,9 @@ class ModbusSource:
         return list(rr.registers)
 
     def read(self) -> list[float]:
-        r = self._regs(DPOS_BASE, 2 * self.axes)
-        return [registers_float(r[2 * i], r[2 * i + 1]) for i in range(self.axes)]
+        from .modbus import dpos_floats
+
+        return dpos_floats(self._regs(DPOS_BASE, 2 * self.axes), self.axes, self.name)
 
     def finished(self) -> str | None:
         return None  # Modbus does not tell the task state: the matcher decides when it is over
