@@ -204,3 +204,19 @@ def test_table_run_out_of_range_reports_the_first_bad_entry(base, bad):
     c.load(src, "t.bas")
     with pytest.raises(BasicError, match=f"t.bas:2:1: TABLE index {bad} out of range"):
         c.run(seconds=0.01)
+
+
+@pytest.mark.parametrize("limit", [40, 101, 150, 233])
+def test_the_statement_limit_stops_the_fast_path_on_the_generic_paths_tick(limit):
+    """The work limit is checked at every boundary the generic loop visits; the fast path stops at the
+    boundary where the count reaches it, not at the end of its stretch of segments."""
+    src = _stream_program("WAIT UNTIL IN(0) = ON")
+    runs = []
+    for fast in (False, True):
+        c = SimulatedController(axes=AXES, buffer_capacity=8)
+        c._fast = fast
+        c.load(src, "fast.bas")
+        c.statement_limit = limit
+        tr = c.run(seconds=5.0)
+        runs.append((tr.stop_reason, int(tr.ticks[-1]), c._statements))
+    assert runs[0] == runs[1] and runs[0][0] == "work_limit"

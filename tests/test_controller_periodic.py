@@ -126,7 +126,7 @@ def test_counters_are_variables_read_only_by_their_increment_a_print_or_a_bound(
            "PRINT a\n")
     prog = compile_source(src, "c.bas")
     slots = counter_slots([prog.main, *prog.subs.values()], prog.main)
-    assert sorted(slots.values()) == [(), (("<", 10.0),)]  # a (pure), b (bounded); c is read by x = c * 2
+    assert sorted(c.guards for c in slots.values()) == [(), (("<", 10.0),)]  # a (pure), b (bounded); c is read by x = c * 2
 
 
 @pytest.mark.parametrize("seconds", [0.5, 2.0])
@@ -153,3 +153,172 @@ def test_the_work_limit_is_reported_not_failed_for_a_generic_program():
     rep = validate(c.run(seconds=3600.0), None, default_robot(), limits=False)
     done = rep.check("completed")
     assert done.passed and "work limit" in done.detail and "reported, not judged" in done.detail
+
+
+# ----------------------------------------------------------------------------- the proof is conservative
+# (issue 18 item 1: both false PASSes reported, then what else can steer a run)
+
+def _trot_bundle(tmp_path, name: str, edit) -> str:
+    """The generated endless trot, edited by ``edit(text)``, as a bundle whose manifest matches it."""
+    import hashlib
+    import json
+
+    from codegen import render
+    from codegen.bundle import write_bundle
+    from codegen.gait import get_gait
+    from codegen.robot import default_robot
+    from codegen.trajectory import TrajectoryParams
+
+    robot = default_robot()
+    prog = render.generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),
+                           template="trot", cycles=0)
+    bas = edit(prog.bas)
+    assert bas != prog.bas
+    manifest = json.loads(prog.manifest_json)
+    manifest["sha256"]["bas"] = hashlib.sha256(bas.encode("utf-8")).hexdigest()
+    path = str(tmp_path / f"{name}.bas")
+    write_bundle(path, bas, prog.csv, json.dumps(manifest))
+    return path
+
+
+def _verdicts(path: str, seconds: float = 12.0):
+    from hil.sim import simulate_program
+
+    fast = simulate_program(path, seconds=seconds)
+    full = simulate_program(path, seconds=seconds, full_trace=True)
+    return fast, full
+
+
+_WRONG_ROW = "        IF zk_bad = 1 THEN MOVE_PTABS(10, 0, 0, 0, 0, 0, 0, 0, 0)\r\n"
+
+
+def _ticks_in_an_if(bas: str) -> str:
+    """A TICKS window 4.5 s after the gait starts (inside the periods the old skip jumped over) sets a flag
+    that puts a wrong row into every later cycle."""
+    return bas.replace("zc_cycle = 0\r\n", "zc_cycle = 0\r\nzk_bad = 0\r\nTICKS = 0\r\n").replace(
+        "        MOVE_PTABS(10,", "        IF TICKS < -4500 AND TICKS > -4600 THEN zk_bad = 1\r\n" + _WRONG_ROW
+        + "        MOVE_PTABS(10,", 1)
+
+
+def _counter_up_and_down(bas: str) -> str:
+    """``zk`` goes up by 100 at row 50 and down by 99 at row 100 (+1 a cycle); the mid-cycle guard
+    ``105 <= zk < 107`` is true in cycles 5 and 6, which no boundary value shows."""
+    return bas.replace("zc_cycle = 0\r\n", "zc_cycle = 0\r\nzk = 0\r\nzk_bad = 0\r\n").replace(
+        "        zc_row = zc_row + 1\r\n",
+        "        zc_row = zc_row + 1\r\n"
+        "        IF zc_row = 50 THEN zk = zk + 100\r\n"
+        "        IF zc_row = 100 THEN zk = zk - 99\r\n"
+        "        IF zk >= 105 THEN\r\n"
+        "            IF zk < 107 THEN zk_bad = 1\r\n"
+        "        ENDIF\r\n" + _WRONG_ROW, 1)
+
+
+def test_reading_ticks_in_an_if_fails_with_the_skip_as_without_it(tmp_path):
+    fast, full = _verdicts(_trot_bundle(tmp_path, "ticks", _ticks_in_an_if))
+    assert not full.report.passed
+    assert {"segment_ends", "phase", "foot_path"} <= {c.name for c in full.report.failures}
+    assert not fast.report.passed
+    assert [c.name for c in fast.report.failures] == [c.name for c in full.report.failures]
+
+
+def test_a_counter_that_goes_up_and_down_in_a_cycle_fails_with_the_skip_as_without_it(tmp_path):
+    fast, full = _verdicts(_trot_bundle(tmp_path, "updown", _counter_up_and_down))
+    assert not full.report.passed
+    assert not fast.report.passed
+    assert [c.name for c in fast.report.failures] == [c.name for c in full.report.failures]
+
+
+def test_the_generated_trot_is_still_skipped(tmp_path):
+    fast, full = _verdicts(_trot_bundle(tmp_path, "plain", lambda b: b.replace("MERGE = ON", "MERGE = ON ", 1)))
+    assert fast.report.passed and full.report.passed
+    assert fast.trace.repeats and not full.trace.repeats
+
+
+def _controller(src: str, period: int = PERIOD) -> SimulatedController:
+    c = SimulatedController(axes=AXES, buffer_capacity=8)
+    c.load(src, "p.bas")
+    c.set_period(period)
+    return c
+
+
+@pytest.mark.parametrize("read, name", [("x = TICKS", "TICKS"), ("IF TICKS < 5 THEN x = 1", "TICKS"),
+                                        ("x = TIME", "TIME")])
+def test_a_clock_read_anywhere_turns_the_skip_off_and_says_where(read, name):
+    src = _program(body_extra="  " + read)
+    c = _controller(src)
+    line = src.split("\n").index("  " + read) + 1
+    assert c.skip_refusal == f"p.bas:{line} reads {name}"
+    fast, _, _ = _same_as_every_tick(src, seconds=3.0)
+    assert not fast.repeats
+
+
+def test_an_ir_op_the_skip_does_not_know_turns_it_off():
+    from hil.controller.skip_proof import instruction_refusal
+    from hil.zbasic.compiler import Instr
+
+    assert instruction_refusal(Instr("timer_start", 3, 1, ()), {}) == "uses TIMER_START, which the skip does not know"
+    assert instruction_refusal(Instr("ctl", 3, 1, ("MOVE_PAUSE", [], None, None)), {}) == \
+        "uses MOVE_PAUSE, which the skip does not know"
+
+
+def test_a_run_time_name_or_device_function_the_skip_does_not_know_turns_it_off():
+    from hil.controller.skip_proof import expression_refusal
+
+    assert expression_refusal("_timer(3)") == "uses _timer, which the skip does not know"
+    assert expression_refusal("_fn('IN_EVENT', 2.0)") == "reads IN_EVENT"
+    assert expression_refusal("(_i := int(G[3])) + _mod(L[1], 2.0)") is None  # walrus locals are its own
+
+
+def test_a_new_slot_on_a_task_turns_the_skip_off(monkeypatch):
+    from hil.controller import periodic
+
+    monkeypatch.setattr(periodic, "_TASK_SLOTS", periodic._TASK_SLOTS[:-1])
+    c = _controller(_program())
+    assert c.skip_refusal == "_Task has state the skip does not know (file)"
+    assert c._period is None
+
+
+def test_controller_state_the_skip_does_not_know_blocks_it_once_it_changes():
+    c = _controller(_program())
+    assert c._why_not_now() is None
+    c._timers = [0]
+    assert c._why_not_now() == "state _timers the skip does not know changed"
+
+
+def test_a_counter_with_two_increments_is_state_not_a_counter():
+    from hil.zbasic import compile_source
+
+    prog = compile_source("zk = 0\nWHILE 1\n  zk = zk + 100\n  IF zk >= 105 THEN x = 1\n  zk = zk - 99\nWEND\n", "c.bas")
+    assert counter_slots([prog.main], prog.main) == {}
+
+
+def test_a_counter_reset_inside_the_period_is_not_advanced():
+    """``n = 0`` then ``n = n + 1`` each cycle: the first pair of snapshots sees n go 0 -> 1 (+1), which is
+    not a step count; taking it as one would make n = 1 + M after the skip."""
+    src = _program(loop_head="WHILE n < 1000", body_extra="  n = 0\n  n = n + 1")
+    fast, full, _ = _same_as_every_tick(src, seconds=4.0)
+    assert fast.console == full.console
+
+
+def test_a_scripted_input_on_a_period_boundary_is_seen_on_its_tick():
+    for k in range(3, 8):
+        _same_as_every_tick(_program(), inputs=[(k * PERIOD * 0.001 + 0.04, 0, 1)])
+
+
+def test_the_statement_limit_stops_a_skipped_run_on_the_same_tick():
+    """The span skipped ends before the statement limit, and the count advances by the periods skipped:
+    the run stops where the generic loop (no fast path, no skip) stops."""
+    src = _program()
+    for limit in (5_000, 12_345):
+        runs = []
+        for fast, period in ((False, None), (True, None), (True, PERIOD)):
+            c = SimulatedController(axes=AXES, buffer_capacity=8)
+            c._fast = fast
+            c.load(src, "p.bas")
+            c.statement_limit = limit
+            if period:
+                c.set_period(period)
+            tr = c.run(seconds=30.0)
+            runs.append((tr.stop_reason, int(tr.ticks[-1]), c._statements, bool(tr.repeats)))
+        assert [r[:3] for r in runs] == [runs[0][:3]] * 3 and runs[0][0] == "work_limit"
+        assert runs[2][3]  # the skip was used before the limit

@@ -1,136 +1,125 @@
 """Periodic fast-forward: once the whole controller state repeats after one period, skip whole periods.
 
 A host that knows a program's period ``P`` in ticks (``hil sim``: the pulse table's cycle) calls
-:meth:`PeriodicMixin.set_period`.  The controller then takes a *snapshot* of its complete state
-at a boundary ``a`` where the streaming fast path is about to run, and another at ``b = a + P``.
-The simulator is deterministic: if the two snapshots are equal (times taken relative to the
-boundary), the run from ``b`` on repeats the run from ``a`` on, tick for tick, until something
-from outside arrives (a scripted input, the time limit, the host).  Then ``M`` whole periods are
-skipped at once: the state is shifted ``M*P`` ticks ahead and the trace records that rows
-``(b, b + M*P]`` repeat the period before them (:attr:`hil.controller.trace.Trace.repeats`).
-This is the proof the validator relies on when it checks one period fully and the others by
-equality (``hil/validate.py``, ``hil/sim.py``).
+:meth:`PeriodicMixin.set_period`.  The controller then takes a *snapshot* of its state at a boundary
+``a`` where the streaming fast path is about to run, and another at ``b = a + P``.  The simulator is
+deterministic: if everything that can steer the run is in the snapshot and the two snapshots are
+equal (times taken relative to the boundary), the run from ``b`` on repeats the run from ``a`` on,
+tick for tick, until something from outside arrives (a scripted input, the time limit, the host).
+Then ``M`` whole periods are skipped at once: the state is shifted ``M*P`` ticks ahead and the trace
+records that rows ``(b, b + M*P]`` repeat the period before them
+(:attr:`hil.controller.trace.Trace.repeats`).  The validator relies on this when it checks one
+period fully and the others by equality (``hil/validate.py``, ``hil/sim.py``).  The rule, with its
+reasons, is in ``docs/simulator-skip.md``.
 
-What the snapshot holds
------------------------
-Every attribute of the controller except the logs and clocks listed in :data:`_NOT_STATE`,
-normalised recursively (numbers, strings, containers; numpy arrays by content digest; tasks,
-segments and queues with their times relative to the boundary; functions and code by identity).
-State that other modules add later is therefore included automatically (it can only make a
-skip less likely, never wrong), unless it holds an absolute future time that no snapshot field
-reveals -- which is why a skip is also refused while:
+The proof is conservative by construction: what is not known to be covered turns the skip off.
 
-* a task waits in ``WAIT UNTIL`` on a condition that can change with motion or time (dependency
-  level 1 or 2: IDLE, DPOS, TICKS), or a segment is active that did not start exactly at the boundary, or a MOVE/MOVEABS
-  profile is active, or an emergency stop happened, or motion is latched;
-* a scripted input change is due within the skipped span (the span ends a period before it).
+* Statically, once per program (:func:`hil.controller.skip_proof.program_refusal`): every IR op,
+  run-time name, system and axis parameter, device function and command the program uses is on an
+  allow-list of things whose value is snapshot state.  ``TICKS`` (counts down with time), ``TIME``,
+  and anything new are not: the skip is off for the whole run (:attr:`skip_refusal` says why).
+* The layout of the state: the controller's attributes, and the slots of tasks, motion queues and
+  segments, are the ones this module knows how to compare (times made relative).  An attribute it
+  does not know must keep its value from :meth:`set_period` on, and a class with a slot it does not
+  know turns the skip off.
+* At each boundary checked (:meth:`PeriodicMixin._why_not_now`): no emergency stop, latch, halt,
+  pending external change, MOVE profile, segment that did not start exactly at the boundary, task
+  in a state it does not know, or ``WAIT UNTIL`` on motion state.
+* Between the two snapshots: the same ``advance`` call (a host may change TABLE, MODBUS_REG or
+  inputs between calls), no PRINT (the console stays exact), no scripted input.
+* The skipped span ends before the next scripted input's boundary, at the time limit, and before
+  the statement limit (the statement count is advanced by ``M`` times the period's count).
 
 Counters
 --------
-Loop counters (``n = n + 1``, like the generated trot's ``zc_cycle``) differ between snapshots.
-Those read nowhere but in their own increment, a PRINT, or a loop/IF condition ``n < C`` (``<=``,
-``>``, ``>=``, ``C`` a constant: ``WHILE zc_cycle < 10``) are found in the compiled program
-(:func:`counter_slots`) and left out of the snapshot.  The skip then takes only as many periods as
-keep every such condition as it was over the counter's values (a comparison with a constant is
-monotone along ``n0 + k*d``), and advances the counter exactly by ``M`` times its change per period
-(only when every value involved is an integer below 2**53, so the result equals ``M`` additions
-bit for bit).  The periods after that -- the loop's exit -- are simulated as usual.
+Counters (:func:`hil.controller.skip_proof.counter_slots`: one increment ``x = x + c`` with ``c`` a
+non-zero integer, constant assignments, reads only by the increment, PRINT and conditions
+``x < C``/``<=``/``>``/``>=``) differ between snapshots and are left out of them.  Along a run the
+counter is monotone (one increment site of one sign), so a condition that has the same truth at the
+first value of the observed period and the last value of the skipped span has it at every value in
+between, mid-period ones included: the skip takes only that many periods.  A counter that changed
+over the observed period must not have been reset in it (its constant assignments are counted);
+then it advances by exactly ``M`` times its change (every value an integer below 2**53, so the sum
+equals ``M`` additions bit for bit).  Main-program locals are counters of task 0's frame only.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import replace
-from typing import Any
+from dataclasses import fields, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .contract import comparison_with_constant, slot_reads
 from .planner import _MDELAY, _PTREL, MotionQueue, Segment
-from .scheduler import _DELAY, _UNTIL, _Task
+from .scheduler import _DEAD, _DELAY, _UNTIL, _Task
+from .skip_proof import Counter, counter_slots, program_refusal
 from .trace import PtLog, TrapRecord
 
 __all__ = ["PeriodicMixin", "counter_slots"]
 
-#: attributes that are logs, clocks, caches or configuration of the skip itself (not program state)
+#: attributes that are logs, clocks, caches or configuration of the skip itself (not program state);
+#: the clocks are made relative where they are used (task wake-ups, segments)
 _NOT_STATE = frozenset({
     "tick", "_ran_tick", "_execs", "_io_version", "_version", "_trace_cache", "console", "console_ticks",
     "_online_out", "_pt_log", "_trap_log", "_set_log", "_env", "_units", "_file_units", "_program",
-    "_init_pos", "_period", "_per_snap", "_per_next", "_per_counters", "_per_fails", "_repeats", "_fast", "_env_names",
-    "print_hook", "_recheck", "_statements",
+    "_init_pos", "_period", "_per_snap", "_per_next", "_per_counters", "_per_fails", "_repeats", "_fast",
+    "_env_names", "print_hook", "_recheck", "_statements", "_per_refusal", "_per_base", "_per_wrapped",
+    "_per_resets",
 })
+#: attributes compared as they are (configuration, memory, I/O, axes, tasks, bus, ports): every value
+#: here is state whose times, if any, are relative (tasks and segments are normalised below)
+_STATE = frozenset({
+    "axes", "servo_period", "buffer_capacity", "table_size", "n_inputs", "n_outputs", "n_modbus",
+    "statements_per_tick", "max_tasks", "rapidstop_latch", "online_statement_limit", "statement_limit",
+    "table", "modbus_regs", "inputs", "outputs", "_autorun", "_par", "_pos", "_owner", "_queues", "_busy",
+    "_blocked_qs", "_tasks", "_order", "_in_events", "_in_idx", "_latched", "_halted", "estop_tick", "_G",
+    "_sys", "_ticks_at", "bus", "_bus_atype", "_inverted", "_node_io", "modbus_bits", "ports",
+    "_marks_on",
+})
+#: the slots / fields whose meaning this module knows (a new one turns the skip off)
+_TASK_SLOTS = ("id", "code", "pc", "L", "unit", "stack", "group", "base", "state", "wake", "queue", "stash",
+               "cond", "cond_dep", "cond_io", "kf_io", "online", "ret", "file")
+_QUEUE_SLOTS = ("key", "pending", "active", "hold")  # hold: MOVE_PAUSE state (a plain number)
+_SEGMENT_FIELDS = ("kind", "start", "end", "axes", "p0", "p1", "n", "log", "idx", "prof", "mark")
+#: segment fields compared: start and end relative to the boundary; its log and index in the log are
+#: bookkeeping (a proof starts only where the active segment is the last of its log)
+_SEGMENT_COMPARED = tuple(f.name for f in fields(Segment) if f.name not in ("log", "idx"))
+#: task states whose ``wake`` this module knows (scheduler: READY, DELAY, BUF, IDLE, UNTIL, LOADED, DEAD)
+_TASK_STATES = frozenset(range(_DEAD + 1))
 
-#: ops whose reads only produce output (they cannot steer the run)
-_OUTPUT_OPS = frozenset({"print", "print_star"})
 #: element types a container may hold to be snapshotted as it is
 _FLAT = frozenset({float, int, bool, str, type(None)})
 _EXACT = float(2 ** 53)
-
-
-def _exprs(obj: Any):
-    """Every :class:`hil.zbasic.compiler.Expr` inside an instruction's arguments."""
-    if hasattr(obj, "src") and hasattr(obj, "dep"):
-        yield obj
-    elif isinstance(obj, (tuple, list)):
-        for x in obj:
-            yield from _exprs(x)
-
-
+_NEVER = 1 << 62
 _CMP = {"<": float.__lt__, "<=": float.__le__, ">": float.__gt__, ">=": float.__ge__}
 
 
-def counter_slots(units: list[Any], main: Any) -> dict[tuple[str, int], tuple[tuple[str, float], ...]]:
-    """``("G", slot)`` / ``("L", slot)`` (main-program frame) variables that are counters: every read of
-    them is the ``x = x + c`` that updates them, a PRINT, or the condition ``x < C`` (``<=``, ``>``,
-    ``>=``; ``C`` a constant) of a loop or IF, and no other statement targets them.  Maps each to its
-    guards ``(operator, C)`` (empty for a pure counter)."""
-    reads: dict[tuple[str, int], int] = {}
-    ok_reads: dict[tuple[str, int], int] = {}
-    guards: dict[tuple[str, int], list[tuple[str, float]]] = {}
-    other_targets: set[tuple[str, int]] = set()
-    for unit in units:
-        in_main = unit is main
-        for ins in unit.code:
-            if ins.op in _OUTPUT_OPS:
-                continue  # output only: a print inside a skipped period blocks the skip (console length)
-            for e in _exprs(ins.args):
-                for scope, slot in slot_reads(e.src):
-                    if scope == "L" and not in_main:
-                        continue
-                    reads[(scope, slot)] = reads.get((scope, slot), 0) + 1
-            if ins.op == "let":
-                (scope, slot), e = ins.args
-                key = (scope, slot)
-                if scope == "L" and not in_main:
-                    continue
-                lin = getattr(e, "lin", None)
-                if lin is not None and lin[0] == f"{scope}[{slot}]" and len(slot_reads(e.src)) == 1:
-                    ok_reads[key] = ok_reads.get(key, 0) + 1
-            elif ins.op == "jf":
-                g = comparison_with_constant(ins.args[0].src)
-                if g is not None and (g[0] == "G" or in_main):
-                    key = (g[0], g[1])
-                    ok_reads[key] = ok_reads.get(key, 0) + 1
-                    guards.setdefault(key, []).append((g[2], g[3]))
-            else:
-                for a in ins.args:
-                    if isinstance(a, tuple) and len(a) == 2 and a[0] in ("G", "L") and isinstance(a[1], int):
-                        other_targets.add(a)
-    return {k: tuple(guards.get(k, ())) for k, n in ok_reads.items()
-            if reads.get(k) == n and k not in other_targets}
+def _layout_refusal() -> str | None:
+    """Why a class the snapshot normalises has state it does not know (a new slot or field), or None."""
+    def slots(cls: type) -> tuple[str, ...]:
+        return tuple(s for c in cls.__mro__ for s in getattr(c, "__slots__", ()))
+
+    layouts = ((_Task, slots(_Task), _TASK_SLOTS), (MotionQueue, slots(MotionQueue), _QUEUE_SLOTS),
+               (Segment, tuple(f.name for f in fields(Segment)), _SEGMENT_FIELDS))
+    for cls, have, known in layouts:
+        new = sorted(set(have) - set(known))
+        if new:
+            return f"{cls.__name__} has state the skip does not know ({', '.join(new)})"
+    return None
 
 
 def _periods_within_guards(v0: float, v: float, d: float, guards: tuple[tuple[str, float], ...], m: int) -> int:
     """The most periods ``<= m`` that keep every guard as it was over the counter's values ``v0 .. v + k*d``
-    (a comparison with a constant is monotone along the affine sequence: equal at both ends = constant)."""
+    (a comparison with a constant is monotone along a monotone sequence: equal at both ends = constant)."""
     def same(k: int) -> bool:
         return all(_CMP[op](float(v0), c) == _CMP[op](float(v + k * d), c) for op, c in guards)
 
     if not guards or same(m):
         return m
-    lo, hi = 0, m  # same(lo) holds (k = 0 is the observed period), same(hi) does not
     if not same(0):
         return 0
+    lo, hi = 0, m  # same(lo) holds, same(hi) does not
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if same(mid):
@@ -156,20 +145,75 @@ class _Array:
         return hash((self.a.dtype.str, self.a.shape))
 
 
+class _Snap(NamedTuple):
+    """One boundary's snapshot and the figures the skip advances or compares."""
+
+    tick: int
+    end: int  # the time limit of the advance call it was taken in
+    state: tuple
+    counters: dict
+    console: int  # console length
+    statements: int  # statements executed since load
+    resets: int  # counter constant assignments executed since set_period
+
+
 class PeriodicMixin:
     """Periodic fast-forward of :class:`hil.controller.SimulatedController` (see the module docstring)."""
+
+    @property
+    def skip_refusal(self) -> str | None:
+        """Why the periodic skip is off for the loaded program (``"p.bas:12 reads TICKS"``), or None."""
+        return getattr(self, "_per_refusal", None)
 
     def set_period(self, ticks: int | None) -> None:
         """Skip whole periods of ``ticks`` servo ticks once the state is proved to repeat (None: off)."""
         if ticks is not None and int(ticks) < 1:
             raise ValueError("period must be >= 1 tick")
+        self._unwrap_resets()
         self._period = None if ticks is None else int(ticks)
         self._per_snap = None
         self._per_next = self.tick
         self._per_fails = 0
+        self._per_refusal = None
+        self._per_counters: dict[tuple[str, int], Counter] = {}
+        if ticks is None:
+            return
         units = [u for _c, u in getattr(self, "_units", {}).values()]
         units += [u for _c, u in getattr(self, "_file_units", {}).values() if u not in units]
-        self._per_counters = counter_slots(units, self._program.main) if ticks else {}
+        self._per_refusal = _layout_refusal() or program_refusal(units, self._program.filename)
+        if self._per_refusal is not None:
+            self._period = None
+            return
+        self._per_counters = counter_slots(units, self._program.main)
+        self._wrap_resets()
+        memo: dict[int, int] = {}
+        self._per_base = {k: self._norm(v, memo) for k, v in vars(self).items()
+                          if k not in _NOT_STATE and k not in _STATE}
+
+    # -- counting the counters' constant assignments ---------------------------------------------
+    def _wrap_resets(self) -> None:
+        """Wrap the op of every constant assignment to a counter so that it counts its executions."""
+        self._per_resets = 0
+        self._per_wrapped: list[tuple[list, int, Any]] = []
+        codes = {id(u): code for code, u in list(self._units.values()) + list(self._file_units.values())}
+        for c in self._per_counters.values():
+            for unit, pc in c.resets:
+                code = codes.get(id(unit))
+                if code is None:
+                    continue
+                op = code[pc]
+                self._per_wrapped.append((code, pc, op))
+
+                def o_counted(t: Any, op: Any = op, ctl: Any = self) -> int:
+                    ctl._per_resets += 1
+                    return op(t)
+                code[pc] = o_counted
+
+    def _unwrap_resets(self) -> None:
+        for code, pc, op in reversed(getattr(self, "_per_wrapped", [])):
+            code[pc] = op
+        self._per_wrapped = []
+        self._per_resets = 0
 
     # -- the snapshot -----------------------------------------------------------------------------
     def _norm(self, obj: Any, memo: dict[int, int]) -> Any:  # noqa: C901 - one branch per kind
@@ -201,21 +245,21 @@ class PeriodicMixin:
         if isinstance(obj, _Task):
             return self._norm_task(obj, memo)
         if isinstance(obj, Segment):
-            return ("seg", obj.kind, obj.start - self.tick, obj.end - self.tick, obj.axes,
-                    tuple(obj.p0), tuple(obj.p1), obj.n, obj.prof)
-        if isinstance(obj, MotionQueue):
-            return ("q", obj.key, self._norm(obj.pending, memo), self._norm(obj.active, memo))
+            tick = self.tick
+            return ("seg", tuple(getattr(obj, f) - tick if f in ("start", "end") else self._norm(getattr(obj, f), memo)
+                                 for f in _SEGMENT_COMPARED))
         if type(obj).__module__.startswith("hil.zbasic"):  # compiled units / programs: constant
             return ("const", id(obj))
-        fields = getattr(obj, "__dict__", None)
-        if fields is None:
+        fields_ = getattr(obj, "__dict__", None)
+        if fields_ is None:
             slots = [s for c in type(obj).__mro__ for s in getattr(c, "__slots__", ())]
-            fields = {s: getattr(obj, s) for s in slots if hasattr(obj, s)}
-        return (type(obj).__qualname__, tuple((k, self._norm(v, memo)) for k, v in fields.items()))
+            fields_ = {s: getattr(obj, s) for s in slots if hasattr(obj, s)}
+        return (type(obj).__qualname__, tuple((k, self._norm(v, memo)) for k, v in fields_.items()))
 
     def _norm_task(self, t: _Task, memo: dict[int, int]) -> Any:
         out = []
-        for s in [s for c in type(t).__mro__ for s in getattr(c, "__slots__", ())]:
+        counters = self._per_counters if t is self._tasks.get(0) and t.unit is self._program.main else {}
+        for s in _TASK_SLOTS:
             if not hasattr(t, s):
                 continue
             v = getattr(t, s)
@@ -223,9 +267,8 @@ class PeriodicMixin:
                 v = (v - self.tick) if t.state == _DELAY else (v == self._execs if t.state == _UNTIL else 0)
             elif s == "kf_io":
                 v = (v == self._io_version) if t.state == _UNTIL else 0
-            elif s == "L" and t.unit is self._program.main and self._per_counters:
-                v = [0.0 if ("L", j) in self._per_counters else x for j, x in enumerate(v)]
-                v = self._norm(v, memo)
+            elif s == "L" and counters:
+                v = self._norm([0.0 if ("L", j) in counters else x for j, x in enumerate(v)], memo)
             elif s == "queue":
                 v = None if v is None else v.key
             else:
@@ -233,35 +276,36 @@ class PeriodicMixin:
             out.append((s, v))
         return ("task", tuple(out))
 
-    def _skippable(self) -> bool:
-        if self._latched or self._halted or self.estop_tick is not None or self._trap_busy():
-            return False
+    def _why_not_now(self) -> str | None:
+        """Why the state at this boundary cannot start a proof (None: it can)."""
+        if self._latched or self._halted or self.estop_tick is not None or self._recheck:
+            return "stop, latch or external change"
         for q in self._busy:
             seg = q.active
             if seg.start != self.tick or seg.kind > _PTREL and seg.kind != _MDELAY:
-                return False
+                return "a segment that did not start here, or a MOVE profile"
             if seg.kind <= _PTREL and seg.idx != len(seg.log.starts) - 1:
-                return False
+                return "a segment not last in its log"
         for t in self._order:
-            if t.state == _UNTIL and t.cond_dep >= 1:  # reads motion state or time (TICKS is level 1)
-                return False
-        return True
+            if t.state not in _TASK_STATES or t.state == _UNTIL and t.cond_dep >= 1:
+                return "a task waiting on motion state or in an unknown state"
+        memo: dict[int, int] = {}
+        base = self._per_base
+        for k, v in vars(self).items():
+            if k not in _NOT_STATE and k not in _STATE and (k not in base or self._norm(v, memo) != base[k]):
+                return f"state {k} the skip does not know changed"
+        return None
 
-    def _trap_busy(self) -> bool:
-        return any(q.active is not None and q.active.kind not in (_MDELAY,) and q.active.kind > _PTREL
-                   for q in self._busy)
-
-    def _snapshot(self) -> tuple[Any, dict]:
+    def _snapshot(self, end: int) -> _Snap:
         memo: dict[int, int] = {}
         counters = {}
         G = self._G
+        t0 = self._tasks.get(0)
         for scope, slot in self._per_counters:
             if scope == "G":
                 counters[("G", slot)] = G[slot]
-            else:
-                t0 = self._tasks.get(0)
-                if t0 is not None and t0.unit is self._program.main:
-                    counters[("L", slot)] = t0.L[slot]
+            elif t0 is not None and t0.unit is self._program.main:
+                counters[("L", slot)] = t0.L[slot]
         items = []
         for k, v in vars(self).items():
             if k in _NOT_STATE:
@@ -269,24 +313,25 @@ class PeriodicMixin:
             if k == "_G" and self._per_counters:
                 v = [0.0 if ("G", j) in self._per_counters else x for j, x in enumerate(v)]
             items.append((k, self._norm(v, memo)))
-        return tuple(items), counters
+        return _Snap(self.tick, end, tuple(items), counters, len(self.console), self._statements,
+                     self._per_resets)
 
     # -- the check, called where the fast path would run ------------------------------------------------
     def _per_check(self, end: int) -> None:
         """At a boundary whose tasks have run: snapshot, compare with the one a period ago, skip."""
         P = self._period
         tick = self.tick
-        if not self._skippable():
+        if self._why_not_now() is not None:
             self._per_snap = None
             self._per_next = tick + 1
             return
-        snap, counters = self._snapshot()
+        snap = self._snapshot(end)
         prev = self._per_snap
-        self._per_snap = (tick, snap, counters, len(self.console))
+        self._per_snap = snap
         self._per_next = tick + P
-        if prev is None or prev[0] != tick - P:
+        if prev is None or prev.tick != tick - P or prev.end != end:
             return
-        if prev[1] != snap:
+        if prev.state != snap.state:
             # not (yet) periodic: the next few periods are compared back to back (this snapshot is the
             # next pair's first), then pairs are tried later and later (few snapshots in all)
             self._per_fails += 1
@@ -294,30 +339,47 @@ class PeriodicMixin:
                 self._per_snap = None
                 self._per_next = tick + P * min(1 << (self._per_fails - 3), 64)
             return
-        # the state repeats: skip the whole periods before the limit (the time limit or the next
-        # scripted input); the rest, less than a period, is simulated as usual
+        if snap.console != prev.console:
+            return  # printed during the period: keep simulating (the console stays exact)
+        m, new_counters = self._periods_to_skip(prev, snap, end)
+        if m >= 1:
+            self._skip(m, new_counters, snap.statements - prev.statements)
+
+    def _periods_to_skip(self, prev: _Snap, snap: _Snap, end: int) -> tuple[int, dict]:
+        """Whole periods that repeat the observed one before any limit, and the counters' values after them."""
+        P = self._period
+        tick = snap.tick
         limit = end
         if self._in_idx < len(self._in_events):
-            limit = min(limit, self._in_events[self._in_idx][0])
+            limit = min(limit, self._in_events[self._in_idx][0] - 1)  # its boundary is simulated
         m = (limit - tick) // P
-        if m < 1:
-            return
+        ds = snap.statements - prev.statements
+        if ds > 0:
+            m = min(m, (self.statement_limit - 1 - snap.statements) // ds)
         deltas = {}
-        for key, v in counters.items():
-            v0 = prev[2].get(key)
+        for key, v in snap.counters.items():
+            v0 = prev.counters.get(key)
             if v0 is None or type(v) is not float or type(v0) is not float:
-                return
-            deltas[key] = (v0, v, v - v0)
-            m = _periods_within_guards(v0, v, v - v0, self._per_counters[key], m)
+                return 0, {}
+            d = v - v0
+            if d != 0 and snap.resets != prev.resets:
+                return 0, {}  # reset during the period: its change per period is not a step count
+            deltas[key] = (v, d)
+            m = _periods_within_guards(v0, v, d, self._per_counters[key].guards, m)
         if m < 1:
-            return
+            return 0, {}
         new_counters = {}
-        for key, (v0, v, d) in deltas.items():
+        for key, (v, d) in deltas.items():
+            v0 = prev.counters[key]
             if not all(x.is_integer() and abs(x) < _EXACT for x in (v0, v, d, v + m * d)):
-                return
+                return 0, {}
             new_counters[key] = v + m * d
-        if len(self.console) != prev[3]:
-            return  # printed during the period: keep simulating (the console stays exact)
+        return m, new_counters
+
+    def _skip(self, m: int, new_counters: dict, statements: int) -> None:
+        """Shift the state ``m`` periods ahead (counters, segments, DELAYs, clocks) and log the repeat."""
+        tick = self.tick
+        P = self._period
         shift = m * P
         for key, v in new_counters.items():
             if key[0] == "G":
@@ -335,6 +397,7 @@ class PeriodicMixin:
         self._repeats.append((tick, P, m))
         self.tick = tick + shift
         self._ran_tick += shift
+        self._statements += m * statements
         self._version += 1
         self._per_snap = None
         self._per_next = self.tick + P
