@@ -300,9 +300,15 @@ def test_a_counter_reset_inside_the_period_is_not_advanced():
     assert fast.console == full.console
 
 
-def test_a_scripted_input_on_a_period_boundary_is_seen_on_its_tick():
-    for k in range(3, 8):
-        _same_as_every_tick(_program(), inputs=[(k * PERIOD * 0.001 + 0.04, 0, 1)])
+def test_a_scripted_input_on_a_skip_landing_boundary_is_seen_on_its_tick():
+    """An input due exactly ``k`` periods after the proof's boundary: the span skipped ends before that
+    boundary, whose tasks then see the input on its own tick (the old skip landed on it, tasks marked as
+    already run, and saw the e-stop a tick late)."""
+    _, c = _run(_program(), PERIOD)
+    b = c._repeats[0][0]
+    for k in (2, 3, 5):
+        fast, full, _ = _same_as_every_tick(_program(), inputs=[((b + k * PERIOD) * 0.001, 0, 1)])
+        assert full.estop_tick == b + k * PERIOD and fast.repeats
 
 
 def test_the_statement_limit_stops_a_skipped_run_on_the_same_tick():
