@@ -1044,7 +1044,7 @@ def optimize(kind: str, objectives: str, trials: int, workers: int, storage: str
 
     try:
         study = opt.run_study(r, cfg, trials=trials, storage=storage, study_name=study_name, workers=workers,
-                              progress=progress)
+                              progress=progress, notes=lambda line: click.echo(f"optimize: {line}", err=True))
     finally:
         if bar_state["bar"] is not None:
             bar_state["bar"].__exit__(None, None, None)

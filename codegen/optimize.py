@@ -14,10 +14,10 @@ candidate that fails is *infeasible*: it is recorded (state PRUNED, user attribu
 feasible but violates the constraint ``fell = 0`` (Optuna's ``constraints_func``),
 unless ``fell`` is itself an objective.
 
-The study lives in an Optuna storage: by default a journal file (``journal:PATH``;
-safe for several local processes), or ``sqlite:///PATH``, or an RDB URL
-(``postgresql://...``) that workers on many machines share -- Optuna's own distributed
-mode.  Running the same study again continues it: ``trials`` is the number of finished
+The study lives in an Optuna storage (:mod:`codegen.study_store`: opening, locking,
+recovery, ownership): by default a journal file (``journal:PATH``; one run at a time, with
+``--workers N`` local processes), or ``sqlite:///PATH``, or an RDB URL (``postgresql://...``)
+that workers on many machines share -- Optuna's own distributed mode.  Running the same study again continues it: ``trials`` is the number of finished
 trials the study should have.  The study's settings (trajectory, objectives, terrains,
 walk, bounds) are stored with it, and a resumed study must use the same.
 
@@ -41,11 +41,13 @@ from typing import Any, Callable
 import numpy as np
 
 from .controller_model import ControllerModel, ProgramRequirements
+from .checks import OPTION_BOUNDS, check_number
 from .errors import ParameterError
-from .fileio import MAX_TEXT_BYTES, output_target, read_text
+from .fileio import MAX_TEXT_BYTES, read_text
 from .gait import Gait, get_gait
 from .pulses import build_pulse_table, check_table
 from .robot import Robot
+from .study_store import ParentWatch, Store, claim_study, die_with_parent, open_store, run_lock
 from .terrain import Terrain, parse_terrain
 from .trajectory import TrajectoryParams, make
 
@@ -113,6 +115,9 @@ class StudyConfig:
             raise ParameterError(f"aggregate must be one of {', '.join(AGGREGATES)}, got {self.aggregate!r}")
         if self.sampler not in SAMPLERS:
             raise ParameterError(f"sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
+        if self.sampler == "cmaes" and len(self.objectives) > 1:
+            raise ParameterError(f"sampler cmaes optimises one objective, got {len(self.objectives)} "
+                                 f"({','.join(self.objectives)}); use --sampler nsga2 (or auto) for several")
         if not (math.isfinite(self.seconds) and 0.5 <= self.seconds <= 60):
             raise ParameterError(f"seconds must be in [0.5, 60] for a study walk, got {self.seconds!r}")
         for t in self.terrains:
@@ -162,6 +167,8 @@ def parse_bounds(items: list[str] | tuple[str, ...], trajectory: str) -> tuple[t
             raise ParameterError(f"bound {item!r}: LO and HI must be numbers") from None
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
             raise ParameterError(f"bound {item!r}: need finite LO <= HI")
+        for v in (lo, hi):  # the option's own range: keeps every sample finite (no 1e300 periods)
+            check_number(f"bound {name}", v, OPTION_BOUNDS[name])
         out.append((name, lo, hi))
     return tuple(out)
 
@@ -272,31 +279,6 @@ def evaluate(robot: Robot, config: StudyConfig, kind: str, params: TrajectoryPar
 # ----------------------------------------------------------------------------- storage and study
 
 
-def make_storage(url: str) -> Any:
-    """An Optuna storage from ``journal:PATH`` (or a ``.log``/``.journal`` path), ``sqlite:///PATH`` or an RDB URL."""
-    import optuna
-    from optuna.storages.journal import JournalFileBackend, JournalStorage
-
-    if not isinstance(url, str) or not url:
-        raise ParameterError("storage must be journal:PATH, sqlite:///PATH or an RDB URL such as postgresql://...")
-    if url.startswith("journal:") or url.endswith((".log", ".journal")):
-        path = url[len("journal:"):] if url.startswith("journal:") else url
-        if not path:
-            raise ParameterError("journal storage needs a path: journal:PATH")
-        target = output_target(path)  # a regular file or none yet: never a FIFO, device or directory
-        target.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(target)))
-    if url.startswith("sqlite:///") and url[len("sqlite:///"):] not in ("", ":memory:"):
-        output_target(url[len("sqlite:///"):])
-    if "://" not in url:
-        raise ParameterError(f"storage {url!r}: use journal:PATH, sqlite:///PATH or an RDB URL (postgresql://...)")
-    try:
-        return optuna.storages.RDBStorage(url)
-    except Exception as exc:  # noqa: BLE001 - driver missing, server down, bad URL: one line
-        raise ParameterError(f"storage {url}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")\
-            from None
-
-
 def default_study_name(config: StudyConfig) -> str:
     return (f"{config.trajectory}-{'+'.join(config.objectives)}-{'+'.join(config.terrains)}-"
             f"{config.seconds:g}s-{config.drive}")
@@ -343,10 +325,6 @@ def trial_info(trial: Any) -> dict[str, Any]:
     return info
 
 
-def _is_rdb(url: str) -> bool:
-    return "://" in url and not url.startswith("sqlite")
-
-
 def _optimize_mirrored(robot: Robot, config: StudyConfig, study: Any, n_trials: int,
                        report: Callable[[], None]) -> None:
     """One in-process worker on a file storage: the live study is in memory (seeded with the stored
@@ -370,24 +348,20 @@ def _optimize_mirrored(robot: Robot, config: StudyConfig, study: Any, n_trials: 
     mem.optimize(_objective(robot, config), n_trials=n_trials, callbacks=[persist], catch=())
 
 
-def open_study(config: StudyConfig, storage: str, name: str | None, worker: int = 0) -> Any:
-    """Create or load the study; a loaded study must have been made with the same settings."""
+def open_study(config: StudyConfig, storage: str | Store, name: str | None, worker: int = 0) -> Any:
+    """Create or load the study in ``storage`` (a URL, see :mod:`codegen.study_store`, or an opened
+    :class:`~codegen.study_store.Store`); a loaded study must be zmc-gait's, with the same settings."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    st = make_storage(storage) if isinstance(storage, str) else storage
-    study = optuna.create_study(storage=st, study_name=name or default_study_name(config),
+    store = open_store(storage) if isinstance(storage, str) else storage
+    study = optuna.create_study(storage=store.storage, study_name=name or default_study_name(config),
                                 sampler=_sampler(config, worker), load_if_exists=True,
                                 directions=["minimize"] * len(config.objectives))
-    want = json.dumps(config.to_json(), sort_keys=True)
-    have = study.user_attrs.get("config")
-    if have is None:
-        study.set_user_attr("config", want)
-    elif have != want:
-        old = json.loads(have)
-        diff = [k for k in sorted(old) if old.get(k) != json.loads(want).get(k)]
-        raise ParameterError(f"study {study.study_name!r} exists with other settings ({', '.join(diff)}); "
-                             f"use another --study name or the same settings to resume it")
+    if len(study.directions) != len(config.objectives):
+        raise ParameterError(f"study {study.study_name!r} in {store.url} has {len(study.directions)} objective(s), "
+                             f"this run {len(config.objectives)}: it is not this study; use another --study name")
+    claim_study(study, json.dumps(config.to_json(), sort_keys=True))
     return study
 
 
@@ -452,15 +426,17 @@ def enqueue_start(study: Any, robot: Robot, config: StudyConfig) -> None:
 
 
 def _worker(robot: Robot, config: StudyConfig, storage: str, name: str, n_trials: int, target: int,
-            worker: int) -> None:
-    """One local worker process: optimise until the study has ``target`` finished trials."""
+            worker: int, parent_pid: int) -> None:
+    """One local worker process: optimise until the study has ``target`` finished trials. It dies
+    with the run that started it (``parent_pid``), so a killed run leaves no worker writing."""
     from optuna.study import MaxTrialsCallback
     from optuna.trial import TrialState
 
+    die_with_parent(parent_pid)
     study = open_study(config, storage, name, worker)
     study.optimize(_objective(robot, config), n_trials=n_trials,
                    callbacks=[MaxTrialsCallback(target, states=(TrialState.COMPLETE, TrialState.PRUNED,
-                                                                TrialState.FAIL))],
+                                                                TrialState.FAIL)), ParentWatch(parent_pid)],
                    catch=())
 
 
@@ -479,15 +455,18 @@ def run_study(
     config: StudyConfig,
     *,
     trials: int,
-    storage: str = DEFAULT_STORAGE,
+    storage: str | Store = DEFAULT_STORAGE,
     study_name: str | None = None,
     workers: int = 1,
     progress: Callable[[Progress], None] | None = None,
+    notes: Callable[[str], None] | None = None,
 ) -> Any:
     """Run (or resume) the study until it has ``trials`` finished trials; returns the Optuna study.
 
     ``workers > 1`` starts that many local processes on the same storage (the storage
-    must be a journal file or an RDB; the calling process only watches progress).
+    must be a journal file or an RDB; the calling process only watches progress; the workers die
+    with it). One run at a time per journal (:func:`codegen.study_store.run_lock`). ``notes(line)``
+    gets what opening the store repaired (a torn last record dropped, a stale lock removed).
     """
     import optuna
 
@@ -495,39 +474,53 @@ def run_study(
         raise ParameterError(f"trials must be >= 1, got {trials!r}")
     if workers < 1 or workers > 64:
         raise ParameterError(f"workers must be 1 .. 64, got {workers!r}")
-    if workers > 1 and isinstance(storage, str) and storage.startswith("sqlite"):
+    store = open_store(storage) if isinstance(storage, str) else storage
+    if workers > 1 and store.kind == "sqlite":
         raise ParameterError("--workers > 1 needs a journal file or an RDB storage (SQLite locks under concurrent "
                              "writers); use journal:PATH or postgresql://...")
+    for line in store.notes:
+        if notes is not None:
+            notes(line)
     name = study_name or default_study_name(config)
-    study = open_study(config, storage, name)
-    mirrored = workers == 1 and isinstance(storage, str) and not _is_rdb(storage)
-    if not mirrored:
-        enqueue_start(study, robot, config)
-    t0 = time.perf_counter()
-    remaining = trials - finished(study)
+    with run_lock(store):
+        study = open_study(config, store, name)
+        mirrored = workers == 1 and store.kind != "rdb"
+        if not mirrored:
+            enqueue_start(study, robot, config)
+        t0 = time.perf_counter()
+        remaining = trials - finished(study)
 
-    def report() -> None:
-        if progress is not None:
-            progress(Progress(finished(study), trials, best_text(study, config), time.perf_counter() - t0))
+        def report() -> None:
+            if progress is not None:
+                progress(Progress(finished(study), trials, best_text(study, config), time.perf_counter() - t0))
 
-    report()
-    if remaining <= 0:
-        return study
-    if mirrored:
-        _optimize_mirrored(robot, config, study, remaining, report)
-        return study
-    if workers == 1:
-        from optuna.study import MaxTrialsCallback
-        from optuna.trial import TrialState
+        report()
+        if remaining <= 0:
+            return study
+        if mirrored:
+            _optimize_mirrored(robot, config, study, remaining, report)
+            return study
+        if workers == 1:
+            from optuna.study import MaxTrialsCallback
+            from optuna.trial import TrialState
 
-        # other processes (other machines) may work on the same study: stop at the target either way
-        cap = MaxTrialsCallback(trials, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
-        study.optimize(_objective(robot, config), n_trials=remaining, callbacks=[cap, lambda s, t: report()],
-                       catch=())
-        return study
+            # other processes (other machines) may work on the same study: stop at the target either way
+            cap = MaxTrialsCallback(trials, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
+            study.optimize(_objective(robot, config), n_trials=remaining, callbacks=[cap, lambda s, t: report()],
+                           catch=())
+            return study
+        _run_workers(robot, config, store.url, name, remaining, trials, workers, lambda: finished(study), report)
+        report()
+        return optuna.load_study(study_name=name, storage=store.storage)
+
+
+def _run_workers(robot: Robot, config: StudyConfig, url: str, name: str, remaining: int, trials: int,
+                 workers: int, done: Callable[[], int], report: Callable[[], None]) -> None:
+    """Start ``workers`` local processes sharing ``remaining`` trials; watch them until they end.
+    Each dies with this process (:func:`codegen.study_store.die_with_parent`)."""
     ctx = multiprocessing.get_context("spawn")
     share = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
-    procs = [ctx.Process(target=_worker, args=(robot, config, storage, name, n, trials, i + 1), daemon=True)
+    procs = [ctx.Process(target=_worker, args=(robot, config, url, name, n, trials, i + 1, os.getpid()), daemon=True)
              for i, n in enumerate(share) if n > 0]
     for p in procs:
         p.start()
@@ -535,9 +528,9 @@ def run_study(
         last = -1
         while any(p.is_alive() for p in procs):
             time.sleep(0.5)
-            done = finished(study)
-            if done != last:
-                last = done
+            now = done()
+            if now != last:
+                last = now
                 report()
     finally:
         for p in procs:
@@ -548,8 +541,6 @@ def run_study(
     bad = [p.exitcode for p in procs if p.exitcode]
     if bad:
         raise ParameterError(f"{len(bad)} worker(s) failed (exit codes {bad})")
-    report()
-    return optuna.load_study(study_name=name, storage=make_storage(storage) if isinstance(storage, str) else storage)
 
 
 # ----------------------------------------------------------------------------- results

@@ -18,6 +18,7 @@ from codegen import optimize as opt
 from codegen.errors import InputError, OutputError, ParameterError
 from codegen.gait import get_gait
 from codegen.robot import default_robot
+from codegen.study_store import open_store
 
 ROBOT = default_robot()
 WALK_S = 1.0
@@ -173,4 +174,4 @@ def test_bad_optimize_input_is_one_line_exit_2(tmp_path, args, words):
 @pytest.mark.parametrize("url", ["journal:/dev/zero", "sqlite:////dev/null"])
 def test_a_storage_file_that_is_not_a_regular_file_is_refused(url):
     with pytest.raises(OutputError, match="only regular files"):
-        opt.make_storage(url)
+        open_store(url)

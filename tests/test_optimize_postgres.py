@@ -2,7 +2,8 @@
 
 Starts a throw-away server (initdb + pg_ctl in a temporary directory, loopback only,
 trust authentication) when the PostgreSQL server binaries are installed; skips, saying
-why, when they or the psycopg2 driver are absent.  ``.ci/run`` installs them in CI.
+why, when they or the psycopg2 driver are absent -- except in CI (``CI=true``), where
+``.ci/run`` installs them and their absence fails.
 """
 
 from __future__ import annotations
@@ -35,12 +36,23 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _absent(reason: str) -> None:
+    """Skip on a developer's machine; in CI (``CI=true``), where ``.ci/run`` installs the server,
+    a missing piece is a failure, never a silent skip."""
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(f"CI: {reason}")
+    pytest.skip(reason)
+
+
 @pytest.fixture(scope="module")
 def postgres_url():
-    pytest.importorskip("psycopg2", reason="psycopg2 (the PostgreSQL driver SQLAlchemy uses) is not installed")
+    try:
+        import psycopg2  # noqa: F401
+    except ImportError:
+        _absent("psycopg2 (the PostgreSQL driver) is not installed")
     initdb, pg_ctl = _pg_bin("initdb"), _pg_bin("pg_ctl")
     if not (initdb and pg_ctl):
-        pytest.skip("PostgreSQL server binaries (initdb, pg_ctl) not found on PATH or in /usr/lib/postgresql/*/bin")
+        _absent("PostgreSQL server binaries (initdb, pg_ctl) not found on PATH or in /usr/lib/postgresql/*/bin")
     prefix: list[str] = []
     # not under pytest's tmp dir: that is private to the test user, and the server may run as postgres
     root = Path(tempfile.mkdtemp(prefix="zmc-gait-pg-"))
@@ -53,7 +65,7 @@ def postgres_url():
         except KeyError:
             pw = None
         if not (runuser and pw):
-            pytest.skip("running as root without a postgres user and runuser to start the server as")
+            _absent("running as root without a postgres user and runuser to start the server as")
         os.chown(root, pw.pw_uid, pw.pw_gid)
         prefix = [runuser, "-u", "postgres", "--"]
     data, log = root / "data", root / "server.log"
@@ -83,3 +95,31 @@ def test_two_workers_trials_land_in_one_postgresql_study(postgres_url):
     assert len(workers) == 2  # both processes wrote trials ...
     again = opt.open_study(cfg, postgres_url, "pg-two-workers")
     assert [t.number for t in again.trials] == list(range(4))  # ... into the one study, numbered in one sequence
+
+
+def test_the_documented_postgresql_url_without_a_driver_works(postgres_url):
+    """Issue 18: ``postgresql://user@host/db`` (no ``+driver``) with psycopg2 installed."""
+    bare = postgres_url.replace("postgresql+psycopg2://", "postgresql://")
+    cfg = opt.StudyConfig(seconds=1.0, sampler="random")
+    study = opt.run_study(default_robot(), cfg, trials=1, storage=bare, study_name="pg-bare-url")
+    assert opt.finished(study) == 1
+
+
+def test_a_postgresql_database_with_another_applications_tables_is_refused(postgres_url):
+    import sqlalchemy
+
+    from codegen.errors import ParameterError
+    from codegen.study_store import open_store
+
+    admin = sqlalchemy.create_engine(postgres_url, isolation_level="AUTOCOMMIT")
+    with admin.connect() as con:
+        con.execute(sqlalchemy.text("CREATE DATABASE shop"))
+    admin.dispose()
+    shop_url = postgres_url.rsplit("/", 1)[0] + "/shop"
+    shop = sqlalchemy.create_engine(shop_url)
+    with shop.begin() as con:
+        con.execute(sqlalchemy.text("CREATE TABLE orders (id integer primary key)"))
+    with pytest.raises(ParameterError, match=r"holds tables zmc-gait did not make \(orders\)"):
+        open_store(shop_url)
+    assert sqlalchemy.inspect(shop).get_table_names() == ["orders"]  # nothing added
+    shop.dispose()
