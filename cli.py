@@ -135,14 +135,20 @@ def pop_trajectory_params(kwargs: dict[str, Any], robot: Any, default_duty: floa
     return TrajectoryParams(h1=robot.leg.h1, **values)
 
 
+def wrote(path: str | os.PathLike[str]) -> None:
+    """Say on stderr that a file was written: every command that writes one says it this way."""
+    click.echo(f"wrote {os.fspath(path)}", err=True)
+
+
 def write_output(path: str | None, text: str | bytes) -> None:
-    """Write to a file atomically, or to stdout for ``-``/None."""
+    """Write to a file atomically (and say so), or to stdout for ``-``/None."""
     from codegen.fileio import atomic_write
 
     if path in (None, "-"):
         click.echo(text if isinstance(text, str) else text.decode(), nl=False)
     else:
         atomic_write(Path(path), text)
+        wrote(path)
 
 
 @click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -193,7 +199,7 @@ def robot_init(file: Path, force: bool) -> None:
     if file.exists() and not force:
         fail(f"{file} exists (use --force to overwrite)")
     write_output(str(file), robotfile.render_toml(default_robot()))
-    click.echo(f"wrote {file}", err=True)
+    wrote(file)
 
 
 # ----------------------------------------------------------------------------- sample / angles
@@ -300,6 +306,8 @@ def compare(fmt: str, plot_file: Path | None, output: str, robot_file: Path | No
     if output not in (None, "-"):
         files[Path(output)] = text
     atomic_write_many(files)
+    for f in files:
+        wrote(f)
     if output in (None, "-"):
         click.echo(text, nl=False)
 
@@ -328,6 +336,7 @@ def plot(figure_name: str, kind: str, gait_name: str, output: Path, robot_file: 
     g = gait.get_gait(gait_name)
     params = pop_trajectory_params(kw, r, g.duty)
     plots.save_figure(figure_name, params, r, output, kind=kind, gait=g)
+    wrote(output)
 
 # ----------------------------------------------------------------------------- generate
 # (pulse tables and programs: see codegen.pulses, codegen.render)
@@ -385,7 +394,7 @@ def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, l
         return
     written = write_bundle(output, prog.bas, prog.csv, prog.manifest_json)
     for p in written.files():
-        click.echo(f"wrote {p}", err=True)
+        wrote(p)
 
 # ----------------------------------------------------------------------------- hil
 # (simulated controller and serial link: see hil)
@@ -445,12 +454,15 @@ def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_f
                                   full_trace=trace_file is not None or plot_file is not None)
     if trace_file is not None:
         sim.save_trace(result.trace, trace_file)
+        wrote(trace_file)
     if report_file is not None:
         atomic_write(report_file, sim.report_json(result))
+        wrote(report_file)
     if plot_file is not None:
         from hil.plots import save_sim_plot
 
         save_sim_plot(result, plot_file)
+        wrote(plot_file)
     if console_file is not None:
         write_output(console_file, sim.console_text(result))
     click.echo(sim.format_report(result), nl=False, err=console_file == "-")
@@ -472,41 +484,72 @@ def _keeps_previous_program_on_interrupt(f: Callable) -> Callable:
         try:
             with one_line_errors():
                 return f(*args, **kw)
-        except KeyboardInterrupt:
-            fail("interrupted; an upload commits only when complete, so the controller keeps its "
-                 "previous program (run again to resume)", 130)
+        except KeyboardInterrupt as exc:
+            committed = getattr(exc, "committed", None)  # hil.link.replay.SamplingInterrupted
+            if committed is None:
+                fail("interrupted; an upload commits only when complete, so the controller keeps its "
+                     "previous program (run again to resume)", 130)
+            fail(f"interrupted while sampling: the new program ({committed[:16]}) was committed and was "
+                 "running; " + ("zmc-gait stopped it" if exc.stopped else  # type: ignore[attr-defined]
+                                "its STOP was not acknowledged, so it may still be running"), 130)
+
 
     return wrapper
 
 
+def _human(n: float, unit: str) -> str:
+    """``n`` of ``unit`` for a progress line: bytes as B/KiB/MiB, anything else as a count."""
+    if unit != "bytes":
+        return f"{n:.0f}"
+    for scale, name in ((1 << 20, "MiB"), (1 << 10, "KiB")):
+        if n >= scale:
+            return f"{n / scale:.1f} {name}"
+    return f"{n:.0f} B"
+
+
 class _Bar:
-    """A click progress bar fed by (bytes_done, bytes_total) callbacks, with rate and ETA."""
+    """A click progress bar fed by (done, total) callbacks: counts, rate and ETA.
+
+    The rate and the ETA come from the last ~3 s of progress (not the average since the start),
+    so a transfer that slows down (retries) shows a growing ETA instead of 00:00:00."""
+
+    WINDOW_S = 3.0
 
     def __init__(self, label: str, enabled: bool, unit: str = "bytes") -> None:
         # only on a terminal: elsewhere click would print the bare label, a stray stderr line
         self.label, self.enabled, self.unit = label, enabled and sys.stderr.isatty(), unit
         self.bar: Any = None
-        self.done = 0
-        self.t0 = time.monotonic()
+        self.done = self.total = 0
+        self.points: list[tuple[float, int]] = []
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:
             return
+        now = time.monotonic()
+        self.total = total
+        self.points = [pt for pt in self.points if now - pt[0] <= self.WINDOW_S] + [(now, done)]
         if self.bar is None:
             self.bar = click.progressbar(length=max(total, 1), label=self.label, file=sys.stderr,
-                                         show_eta=True, show_percent=True,
-                                         item_show_func=lambda _x: self._rate())
+                                         show_eta=False, show_percent=True,
+                                         item_show_func=lambda _x: self.status())
             self.bar.__enter__()
-            self.t0 = time.monotonic()
         if done > self.done:
-            self.bar.update(done - self.done)
-            self.done = done
+            step, self.done = done - self.done, done
+            self.bar.update(step)
 
-    def _rate(self) -> str:
-        dt = time.monotonic() - self.t0
-        if dt <= 0:
-            return ""
-        return f"{self.done / dt / 1024:.1f} KiB/s" if self.unit == "bytes" else f"{self.done / dt:.0f} {self.unit}/s"
+    def status(self) -> str:
+        """``1.2 KiB/10.4 KiB, 3.1 KiB/s, ETA 0:03`` (the rate and ETA once they are known)."""
+        text = f"{_human(self.done, self.unit)}/{_human(self.total, self.unit)}"
+        if len(self.points) < 2 or self.points[-1][0] <= self.points[0][0]:
+            return text
+        (t0, d0), (t1, d1) = self.points[0], self.points[-1]
+        rate = (d1 - d0) / (t1 - t0)
+        per = "/s" if self.unit == "bytes" else f" {self.unit}/s"
+        text += f", {_human(rate, self.unit)}{per}"
+        if rate > 0 and self.done < self.total:
+            eta = int(round((self.total - self.done) / rate))
+            text += f", ETA {eta // 60}:{eta % 60:02d}"
+        return text
 
     def close(self) -> None:
         if self.bar is not None:
@@ -554,6 +597,34 @@ class _Steps:
         self.bar.close()
 
 
+class _SampleLine:
+    """Progress of `hil serial`'s sampling on stderr: one line rewritten in place on a terminal
+    (at most 5 times a second), else (``--progress``) a line every second."""
+
+    def __init__(self, enabled: bool, bar: _Bar) -> None:
+        self.enabled, self.bar = enabled, bar
+        self.tty = sys.stderr.isatty()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, p: Any) -> None:
+        now = time.monotonic()
+        if now - self.last < (0.2 if self.tty else 1.0) and p.sim_seconds < p.total_seconds:
+            return
+        self.bar.close()  # the upload is over: its bar ends before the first sample line
+        self.last = now
+        worst = "-" if p.worst_pulses is None else f"{p.worst_pulses:.3g} pulses"
+        text = (f"hil serial: {p.samples} samples, {p.sim_seconds:.1f} of {p.total_seconds:.1f} s "
+                f"controller time, worst deviation so far {worst}")
+        click.echo(f"\r{text}\033[K" if self.tty else text, err=True, nl=not self.tty)
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown and self.tty:
+            click.echo("", err=True)
+        self.shown = False
+
+
 def _modbus_endpoint(port: str | None, ip: str | None) -> dict[str, Any]:
     """--port URL (Modbus RTU) or --ip HOST[:PORT] (Modbus TCP) as ModbusSource arguments."""
     if (port is None) == (ip is None):
@@ -574,6 +645,7 @@ def _finish_serial_report(rep: Any, report_file: Path | None, quiet: bool, summa
 
     if report_file is not None:
         atomic_write(report_file, rep.to_json())
+        wrote(report_file)
     if not quiet:
         for c in rep.checks:
             click.echo(f"{'pass' if c.passed else 'FAIL'}  {c.name}: {c.detail}")
@@ -678,7 +750,7 @@ def upload_command(program: Path | None, port: str | None, via: str | None, ip: 
         return
     if program is None:
         raise click.UsageError("missing PROGRAM")
-    from hil.link.client import manifest_beside, upload
+    from hil.link.client import manifest_beside, retry_hint, upload
 
     from codegen.fileio import read_bytes
 
@@ -694,6 +766,9 @@ def upload_command(program: Path | None, port: str | None, via: str | None, ip: 
         resumed = f", resumed at byte {r.resumed_from} (line {r.resumed_line + 1})" if r.resumed_from else ""
         click.echo(f"committed {r.committed[:16]} ({r.bytes} bytes in {r.seconds:.2f} s, "
                    f"{r.rate:.0f} B/s, {r.retries} retries{resumed})" + ("; running" if r.ran else ""))
+    hint = retry_hint(r, baud or 115200, baud_given=baud is not None)
+    if hint:
+        click.echo(f"zmc-gait: note: {hint}", err=True)
 
 
 @main.group("sim")
@@ -810,11 +885,15 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
               help="Allowed difference of a sample from the replay, pulses.")
 @click.option("--report", "report_file", type=OutputFile(), default=None,
               help="Write the report as JSON.")
-@click.option("--quiet", is_flag=True)
+@click.option("--quiet", is_flag=True, help="No progress, no checks and no summary (the exit code tells).")
+@click.option("--progress/--no-progress", "show_progress", default=None,
+              help="Show the sampling progress (samples, controller time, worst deviation so far) on "
+                   "stderr. Default: on a terminal only.")
 @_keeps_previous_program_on_interrupt
 def serial_command(program: Path, port: str | None, via: str | None, ip: str | None, unit: int,
                    zmotion_lib: Path | None, baud: int | None, pulses: Path | None, seconds: float,
-                   robot_file: Path | None, tolerance: float, report_file: Path | None, quiet: bool) -> None:
+                   robot_file: Path | None, tolerance: float, report_file: Path | None, quiet: bool,
+                   show_progress: bool | None = None) -> None:
     """Upload PROGRAM, run it, sample ?*DPOS while it runs and validate against the pulse table.
 
     \b
@@ -861,11 +940,13 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
         raise click.UsageError("--ip is for --via zmotion and --via modbus")
     baud = baud or 115200
     bar = _Bar("upload", not quiet)
+    line = _SampleLine((sys.stderr.isatty() if show_progress is None else show_progress) and not quiet, bar)
     try:
         rep = replay_serial(program, port, pulses=pulses, seconds=seconds, baud=baud, robot=robot,
-                            tolerance=tolerance, progress=bar)
+                            tolerance=tolerance, progress=bar, on_sample=line if line.enabled else None)
     finally:
         bar.close()
+        line.close()
 
     def summary() -> str:
         t = rep.timing
@@ -944,7 +1025,7 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
     click.echo(f"physics: done in {wall:.1f} s wall", err=True)
     if plot_file is not None:
         phys.save_physics_figure(results, plot_file)
-        click.echo(f"wrote {plot_file}", err=True)
+        wrote(plot_file)
     click.echo(phys.results_json(results) if fmt == "json" else phys.format_table(results, params), nl=False)
 
 
@@ -1044,7 +1125,7 @@ def optimize(kind: str, objectives: str, trials: int, workers: int, storage: str
 
     try:
         study = opt.run_study(r, cfg, trials=trials, storage=storage, study_name=study_name, workers=workers,
-                              progress=progress, notes=lambda line: click.echo(f"optimize: {line}", err=True))
+                              progress=progress)
     finally:
         if bar_state["bar"] is not None:
             bar_state["bar"].__exit__(None, None, None)
@@ -1052,13 +1133,13 @@ def optimize(kind: str, objectives: str, trials: int, workers: int, storage: str
         click.echo(f"optimize: {line}", err=True)
     if output is not None:
         atomic_write(output, opt.best_toml(study, cfg, r))
-        click.echo(f"wrote {output}", err=True)
+        wrote(output)
     if report_file is not None:
         atomic_write(report_file, opt.report_json(study, cfg, r))
-        click.echo(f"wrote {report_file}", err=True)
+        wrote(report_file)
     if plot_file is not None:
         opt.plot_study(study, cfg, r, plot_file)
-        click.echo(f"wrote {plot_file}", err=True)
+        wrote(plot_file)
 
 
 # ----------------------------------------------------------------------------- track
@@ -1101,8 +1182,10 @@ def track_command(program: Path, measured: Path, leg: str | None, columns: str |
     result = tk.track_files(program, measured, leg=leg, columns=cols, units=units, rate_hz=rate_hz)
     if report_file is not None:
         atomic_write(report_file, tk.report_json(result))
+        wrote(report_file)
     if plot_file is not None:
         tk.save_track_figure(result, plot_file)
+        wrote(plot_file)
     click.echo(tk.format_report(result), nl=False)
     if not result.trusted:
         raise ValidationFailed(f"track: alignment not trustworthy: {result.refusal}")
@@ -1165,7 +1248,8 @@ def entry(argv: list[str] | None = None) -> None:
         sys.exit(0)
     except click.UsageError as exc:
         cmd = exc.ctx.command_path if exc.ctx else "zmc-gait"
-        fail(f"{cmd}: {exc.format_message()} (see '{cmd} --help')", 2)
+        sub = cmd.partition(" ")[2]  # fail() names the tool already
+        fail(f"{sub + ': ' if sub else ''}{exc.format_message()} (see '{cmd} --help')", 2)
     except click.exceptions.Abort:
         click.echo("zmc-gait: interrupted", err=True)
         sys.exit(130)

@@ -261,6 +261,10 @@ def write_bundle(bas_path: str | os.PathLike[str], bas_text: str, csv_text: str,
     Text is written as UTF-8 exactly as given (no newline translation).  Raises :class:`BundleError`
     naming the file and the reason (nothing is changed then, or the old set is kept).
     """
+    suffix = Path(os.fspath(bas_path)).suffix
+    if suffix and suffix.lower() != ".bas":
+        raise BundleError(f"output {os.fspath(bas_path)!r} ends in {suffix!r}: a program is written as "
+                          f"NAME.bas (with NAME.pulses.csv and NAME.manifest.json); give a name ending in .bas")
     paths = Bundle.paths(bas_path)
     datas = [bas_text.encode("utf-8"), csv_text.encode("utf-8"), manifest_text.encode("utf-8")]
     with _locked(paths.bas.parent, create=True):

@@ -15,15 +15,16 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 
 from .checks import INT64_MAX
-from .errors import ParameterError, ViolationError
+from .errors import ParameterError, UnreachableError, ViolationError
 from .gait import Gait, gait_track
 from .robot import Motor, Robot
-from .trajectory import Trajectory
+from .trajectory import Trajectory, TrajectoryParams
 
 #: Largest magnitude (exclusive) a 32-bit float TABLE entry holds exactly: 2**24 pulses.
 FLOAT_EXACT_LIMIT = 2**24
@@ -270,6 +271,45 @@ def build_pulse_table(robot: Robot, trajectory: Trajectory, gait: Gait, dt: floa
     positions = positions_at(robot, trajectory, gait, t)
     motors = robot.motors
     return PulseTable(ticks, positions, dt_ticks, sp, tuple(m.name for m in motors), tuple(m.axis for m in motors))
+
+
+def _fits(robot: Robot, trajectory: Trajectory, gait: Gait, dt: float) -> bool:
+    """Every leg reachable and the table within every limit of :func:`check_table`."""
+    try:
+        table = build_pulse_table(robot, trajectory, gait, dt)
+    except UnreachableError:
+        return False
+    return not check_table(robot, table, cycles=2)
+
+
+def largest_lift(robot: Robot, rebuild: Callable[[TrajectoryParams], Trajectory], params: TrajectoryParams,
+                 gait: Gait, dt: float = 0.01, resolution_mm: float = 0.1) -> float | None:
+    """The highest foot lift H, mm (a multiple of ``resolution_mm``, rounded down), at which every
+    leg stays reachable (IK and linkage) and the table keeps every limit (:func:`check_table`),
+    the other parameters as in ``params``; ``rebuild(params)`` makes the trajectory the table
+    plays. None when even no lift fits or the given lift already does. Bisection, so it assumes
+    a higher lift never fits better; the value returned was checked to fit."""
+    def fits(lift_mm: float) -> bool:
+        return _fits(robot, rebuild(replace(params, lift=lift_mm)), gait, dt)
+
+    if fits(params.lift) or not fits(0.0):
+        return None
+    lo, hi = 0, int(params.lift / resolution_mm)  # in steps of resolution_mm; lo fits, hi does not
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if fits(mid * resolution_mm) else (lo, mid)
+    return lo * resolution_mm
+
+
+def with_lift_hint(exc: UnreachableError, robot: Robot, rebuild: Callable[[TrajectoryParams], Trajectory],
+                   params: TrajectoryParams, gait: Gait, dt: float = 0.01) -> UnreachableError:
+    """``exc`` with, when a lower lift would fit, what to change: the lift is too high and the
+    highest lift that fits (:func:`largest_lift`)."""
+    best = largest_lift(robot, rebuild, params, gait, dt)
+    if best is None:
+        return exc
+    return UnreachableError(f"{exc}: the lift H = {params.lift:g} mm is too high for this leg; "
+                            f"the highest lift that fits these settings is {best:.1f} mm")
 
 
 # ----------------------------------------------------------------------------- rates and checks

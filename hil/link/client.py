@@ -83,6 +83,24 @@ class UploadResult:
         return self.bytes_sent / self.transfer_seconds if self.transfer_seconds > 0 else float("inf")
 
 
+#: Line rates worth suggesting when an upload needed many retries, baud (a ZMC432's serial
+#: default 38400 first, then the other common rates).
+COMMON_BAUDS = (38400, 115200, 9600, 19200, 57600)
+
+
+def retry_hint(result: UploadResult, baud: int, baud_given: bool) -> str | None:
+    """A hint when ``result`` needed many retries (more than 8 and more than a quarter of its
+    data frames): the timeouts assume the line runs at ``baud``; a peer pacing bytes more
+    slowly looks like loss. None when the upload was clean enough or the rate was given."""
+    frames = max(result.frames, 1)
+    if baud_given or result.retries <= max(8, frames // 4):
+        return None
+    others = ", ".join(str(b) for b in COMMON_BAUDS[1:] if b != baud)
+    return (f"{result.retries} retries for {result.frames} frames at {baud} baud: does the line run at "
+            f"another rate? give it with --baud (a ZMC432's serial default is {COMMON_BAUDS[0]}; "
+            f"also common: {others})")
+
+
 def check_program(text: str, filename: str = "<program>") -> None:
     """Parse and compile ``text`` locally; raise :class:`ProgramError` (one line) if it does not."""
     from hil.zbasic import BasicError
@@ -111,6 +129,9 @@ def open_port(url: str, baud: int = 115200, exclusive: bool = True) -> serial.Se
             raise PortBusyError(f"port {url} is busy (another program has it open)") from None
         if getattr(exc, "errno", None) == 2 or "no such file" in low:
             raise PortError(f"cannot open port {url}: no such device") from None
+        if "connection refused" in low or getattr(exc, "errno", None) == 111:
+            raise PortError(f"cannot open port {url}: connection refused, nothing listens there "
+                            f"(is `zmc-gait sim serve --tcp PORT` running? give the URL it prints)") from None
         raise PortError(f"cannot open port {url}: {msg.splitlines()[0] if msg else type(exc).__name__}") from None
     return ser
 
