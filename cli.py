@@ -572,7 +572,7 @@ ip_option = click.option("--ip", default=None, metavar="ADDR[:PORT]",
                               "(port 502 unless given).")
 zmotion_lib_option = click.option(
     "--zmotion-lib", "zmotion_lib", type=click.Path(path_type=Path), default=None,
-    help="Zmotion's PC library (libzmotion.so on Linux x86-64, the folder of zmotion.dll + zauxdll.dll "
+    help="Zmotion's PC library (libzmotion.so on Linux x86-64, zmotion.dll or its folder "
          "on Windows); default: $ZMOTION_LIB. Never shipped with zmc-gait: install it from Zmotion.")
 
 
@@ -695,25 +695,28 @@ def upload_command(program: Path | None, port: str | None, via: str | None, ip: 
     refuse a program that does not fit, 3 download (RAM, or ROM) as ZAux_BasDown, 4 state
     running, 5 start banner = the manifest's table SHA-256, 6 TABLE read back value for
     value; 7 only with --run, release the gait (MODBUS_REG(start flag)=1). Nothing moves
-    before 7; a failing step exits 1 and names itself. Every wait is bounded: a library call
-    11 s (2 x the 5 s ZMC_SetTimeOut + 1 s; open 20 s, download 120 s), running state 1 s,
-    banner 10 s, release 5 s.
+    before 7; a failing step exits 1 and names itself. The library runs in its own process:
+    a crash or a hang in it is a failed step, not a dead zmc-gait. Every wait is bounded:
+    loading 10 s, a library call 11 s (2 x the 5 s ZMC_SetTimeOut + 1 s; open 20 s, download
+    120 s), running state 1 s, banner 10 s, release 5 s. The controller shows the program
+    under a name of at most 25 bytes (e.g. quadruped-trot-quinti.bas); check a library
+    first with `zmc-gait zmotion doctor`.
     """
     if via is None:
         via = "modbus" if modbus else "zgl"
     elif modbus and via != "modbus":
         raise click.UsageError(f"--modbus contradicts --via {via}")
     if via == "zmotion":
-        from hil.zmotion.binding import load as load_zmotion
+        from hil.zmotion.session import load as load_zmotion
         from hil.zmotion.upload import target_from_options, upload_zmotion
 
         if program is None:
             raise click.UsageError("missing PROGRAM")
         target = target_from_options(port, ip, baud)
-        lib = load_zmotion(zmotion_lib)
         steps = _Steps(not quiet)
         try:
-            r, _ = upload_zmotion(program, target, lib=lib, rom=rom, run=run_after, progress=steps)
+            with load_zmotion(zmotion_lib) as lib:  # in its own supervised process
+                r, _ = upload_zmotion(program, target, lib=lib, rom=rom, run=run_after, progress=steps)
         finally:
             steps.close()
         if not quiet:
@@ -769,6 +772,38 @@ def upload_command(program: Path | None, port: str | None, via: str | None, ip: 
     hint = retry_hint(r, baud or 115200, baud_given=baud is not None)
     if hint:
         click.echo(f"zmc-gait: note: {hint}", err=True)
+
+
+@main.group("zmotion")
+def zmotion_group() -> None:
+    """Zmotion's PC library (libzmotion.so / zmotion.dll), checked before a real upload."""
+
+
+@zmotion_group.command("doctor")
+@click.argument("program", required=False, type=InputFile("program", MAX_PROGRAM_BYTES))
+@zmotion_lib_option
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True,
+              help="text: one fact a line; json: the report as one JSON object.")
+def zmotion_doctor_command(program: Path | None, zmotion_lib: Path | None, fmt: str) -> None:
+    """Check, offline, that a Zmotion library can upload PROGRAM.bas (default: the generated trot).
+
+    \b
+    Says which library file was loaded (absolute path, size, sha256, what it is built for),
+    which of the calls an upload needs it exports, whether it packs the program exactly as
+    `upload --via zmotion` will (in its own process: a short temporary folder, a name of at
+    most 25 bytes ending .bas, ZMC_MakeOneFileZpj then ZMC_MakeZar2), and what the controller
+    will see (file name, size). Nothing is opened: no network, no serial port.
+    Exit 0: this library can upload this program; 1: it cannot (one line: why, what to do);
+    2: bad input (no such file, not a shared library).
+    """
+    import json
+
+    from hil.zmotion.doctor import diagnose, failure, report_text
+
+    rep = diagnose(program, zmotion_lib)
+    click.echo(json.dumps(rep.as_dict(), indent=2) if fmt == "json" else report_text(rep), nl=fmt == "json")
+    if not rep.ok:
+        raise failure(rep)
 
 
 @main.group("sim")
@@ -918,12 +953,13 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
         bar = _Steps(not quiet)
         try:
             if via == "zmotion":
-                from hil.zmotion.binding import load as load_zmotion
+                from hil.zmotion.session import load as load_zmotion
                 from hil.zmotion.upload import target_from_options
 
                 target = target_from_options(port, ip, baud)
-                rep = watch.serial_via_zmotion(program, target, lib=load_zmotion(zmotion_lib), robot=robot,
-                                               seconds=seconds, tolerance=tolerance, progress=bar)
+                with load_zmotion(zmotion_lib) as lib:  # in its own supervised process
+                    rep = watch.serial_via_zmotion(program, target, lib=lib, robot=robot,
+                                                   seconds=seconds, tolerance=tolerance, progress=bar)
             else:
                 ep = _modbus_endpoint(port, ip)
                 if baud is None:

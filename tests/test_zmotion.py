@@ -86,24 +86,49 @@ def test_library_found_through_the_environment_variable_as_a_folder(fake_lib):
     assert loc.main == fake_lib and not loc.windows
 
 
-def test_windows_needs_zauxdll_beside_zmotion_dll(tmp_path):
+def test_windows_needs_only_zmotion_dll_not_zauxdll(tmp_path):
     from hil.zmotion.binding import LibraryMissingError, locate
 
-    (tmp_path / "zmotion.dll").write_bytes(b"MZ")
-    with pytest.raises(LibraryMissingError, match="zauxdll.dll is missing"):
+    with pytest.raises(LibraryMissingError, match="no zmotion.dll in"):
         locate(tmp_path, env={}, platform="win32")
-    (tmp_path / "zauxdll.dll").write_bytes(b"MZ")
+    (tmp_path / "zmotion.dll").write_bytes(b"MZ")  # every ZMC_* call the binding uses is in it
     loc = locate(tmp_path, env={}, platform="win32")
-    assert loc.windows and loc.extra == (tmp_path / "zauxdll.dll",)
+    assert loc.windows and loc.main == tmp_path / "zmotion.dll"
+
+
+def test_one_stop_bit_is_0_on_windows_and_1_on_linux():
+    from hil.zmotion.binding import stop_bits_value
+
+    assert stop_bits_value(windows=True) == 0  # Win32 ONESTOPBIT; 1 would be 1.5 stop bits
+    assert stop_bits_value(windows=False) == 1
+
+
+@pytest.mark.parametrize("given", ["./libzmotion.so", "libzmotion.so", "."])
+def test_a_relative_or_bare_library_name_is_made_absolute_never_searched(fake_lib, monkeypatch, given):
+    from hil.zmotion.binding import locate
+
+    monkeypatch.chdir(fake_lib.parent)
+    loc = locate(given, env={}, platform="linux")
+    assert loc.main.is_absolute() and loc.main == fake_lib
+
+
+def test_a_bare_name_not_in_the_current_folder_is_not_looked_up_in_ld_library_path(fake_lib, tmp_path,
+                                                                                    monkeypatch):
+    from hil.zmotion.binding import LibraryMissingError, locate
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("LD_LIBRARY_PATH", str(fake_lib.parent))
+    with pytest.raises(LibraryMissingError, match="no such file"):
+        locate("libzmotion.so", env={}, platform="linux")
 
 
 def test_library_errors_carry_the_code_and_the_library_text(fake_lib, monkeypatch):
-    from hil.zmotion.binding import ZmotionError, load
+    from hil.zmotion.binding import ZmotionError
+    from hil.zmotion.session import load
 
     with support.serve() as door:
         monkeypatch.setenv("ZMOTION_FAKE_ADDR", door.address)
-        lib = load(fake_lib)
-        with lib.open_com(10, baud=115200) as conn:
+        with load(fake_lib) as lib, lib.open_com(10, baud=115200) as conn:
             with pytest.raises(ZmotionError) as info:
                 conn.execute("?NO_SUCH_NAME")
             assert info.value.code == 2033
@@ -112,13 +137,14 @@ def test_library_errors_carry_the_code_and_the_library_text(fake_lib, monkeypatc
 
 
 def test_messages_longer_than_the_reply_buffer_arrive_whole_in_order(fake_lib, monkeypatch):
-    from hil.zmotion.binding import REPLY_BYTES, load
+    from hil.zmotion.binding import REPLY_BYTES
+    from hil.zmotion.session import load
 
     lines = [f"line {i:04d} " + "x" * 40 for i in range(150)]  # ~7.5 kB > 2048-byte buffer
     with support.serve() as door:
         door.server.load_program("\r\n".join(f'PRINT "{t}"' for t in lines) + "\r\n", run=True, now=0.0)
         monkeypatch.setenv("ZMOTION_FAKE_ADDR", door.address)
-        with load(fake_lib).open_eth("192.168.0.11") as conn:
+        with load(fake_lib) as z, z.open_eth("192.168.0.11") as conn:
             got, sizes = "", []
             for _ in range(200):
                 chunk = conn.read_message()
@@ -131,11 +157,12 @@ def test_messages_longer_than_the_reply_buffer_arrive_whole_in_order(fake_lib, m
 
 
 def test_command_longer_than_1000_characters_is_refused_before_sending(fake_lib, monkeypatch):
-    from hil.zmotion.binding import ZmotionError, load
+    from hil.zmotion.binding import ZmotionError
+    from hil.zmotion.session import load
 
     with support.serve() as door:
         monkeypatch.setenv("ZMOTION_FAKE_ADDR", door.address)
-        with load(fake_lib).open_com(3) as conn:
+        with load(fake_lib) as z, z.open_com(3) as conn:
             n_calls = len(door.calls)
             with pytest.raises(ZmotionError, match="20002"):
                 conn.execute("?" + "+".join(["1"] * 600))
@@ -295,11 +322,11 @@ def test_hil_serial_via_zmotion_catches_a_controller_that_moves_differently(fake
 
 def test_the_simulator_answers_star_max_and_it_parses_leniently(fake_lib, monkeypatch):
     from codegen.controller_model import ControllerModel
-    from hil.zmotion.binding import load
+    from hil.zmotion.session import load
 
     with support.serve("max_table=4096") as door:
         monkeypatch.setenv("ZMOTION_FAKE_ADDR", door.address)
-        with load(fake_lib).open_com(10) as conn:
+        with load(fake_lib) as z, z.open_com(10) as conn:
             text = conn.execute("?*max")
     m = ControllerModel.from_max_text(text)
     c = door.server.c
@@ -326,12 +353,13 @@ def test_a_file_that_is_not_the_library_is_refused_with_one_line(tmp_path, bundl
 
 def test_modbus_registers_through_the_library_round_trip_and_show_dpos(fake_lib, monkeypatch):
     from hil.link.modbus_slave import registers_float
-    from hil.zmotion.binding import ZmotionError, load
+    from hil.zmotion.binding import ZmotionError
+    from hil.zmotion.session import load
 
     with support.serve() as door:
         door.server.load_program("DPOS(2) = -1234.25\r\n", run=True, now=0.0)
         monkeypatch.setenv("ZMOTION_FAKE_ADDR", door.address)
-        with load(fake_lib).open_eth("192.168.0.11") as conn:
+        with load(fake_lib) as z, z.open_eth("192.168.0.11") as conn:
             conn.set4x(100, [1, 65535, 300])
             assert conn.get4x(100, 3) == [1, 65535, 300]
             r = conn.get4x(10004, 2)
@@ -362,8 +390,8 @@ def test_the_upload_reads_a_program_as_hil_sim_does_bom_and_gbk(tmp_path):
     for data in ("'主程序\r\nPRINT 1\r\n".encode("gbk"), b"\xef\xbb\xbfPRINT 1\r\n", "'状态\r\n".encode("gbk")):
         p = tmp_path / "p.bas"
         p.write_bytes(data)
-        assert _read_program(p) == decode_source(data)[0]
-        assert not _read_program(p).startswith("\ufeff")
+        assert _read_program(p) == (decode_source(data)[0], data)  # the text, and the bytes to download
+        assert not _read_program(p)[0].startswith("\ufeff")
     p.write_bytes(b"\xff\xfe\x00")
     with pytest.raises(StepFailed, match="p.bas"):
         _read_program(p)

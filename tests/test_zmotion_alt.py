@@ -10,7 +10,6 @@ environment variables the fake reads at each call (see the head of alt_zmotion.c
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
@@ -83,9 +82,14 @@ def test_the_generated_trot_is_downloaded_verified_and_released(lib, trot, tmp_p
     assert "released, running" in out
     calls = log.read_text().splitlines()
     names = [c.split(" ")[0] for c in calls]
-    # ZAux_BasDown's calls, in its order, then the release as an online command
-    i = names.index("ZMC_MakeOneFileZpj")
+    # the load packs a test file before anything is opened (a build that cannot is refused)
+    assert names.index("ZMC_MakeOneFileZpj") < names.index("open")
+    # ZAux_BasDown's calls, in its order, from a short folder under the controller's name
+    i = len(names) - 1 - names[::-1].index("ZMC_MakeOneFileZpj")
     assert names[i + 1:i + 3] == ["ZMC_MakeZarAndRamRun2", "ZMC_Resume"]
+    staged = Path(calls[i].split(" ", 1)[1])
+    assert staged.name == "trot.bas" and staged.parent != trot.parent and len(str(staged)) < 200
+    assert not staged.exists()  # the temporary folder is gone after the upload
     assert "ZMC_Execute MODBUS_REG(9000)=1" in calls
     assert sum(c.startswith("ZMC_DirectCommand ?TABLE(") for c in calls) == 54  # ceil(808/15), as ZAux_Direct_GetTable
     assert names[-1] == "ZMC_Close"
@@ -191,14 +195,27 @@ def test_replies_that_echo_the_command_are_read(lib, trot):
     assert "no-motion check" not in out
 
 
+def off_by_one(trot: Path, index: int) -> str:
+    """What step 6 says when the controller holds TABLE(index) one more than the pulse table
+    (the table's own value, read here from the bundle; TABLE starts at 0 in the trot)."""
+    import numpy as np
+
+    from codegen.bundle import load_bundle
+
+    pos = load_bundle(trot, require_table=True).table.positions
+    v = float(np.float32(pos.ravel()[index]))
+    row, col = divmod(index, pos.shape[1])
+    return f"TABLE({index}) = {v + 1:g} on the controller, the pulse table has {v:g} (row {row}, axis column {col})"
+
+
 def test_one_table_value_off_by_one_is_found_in_single_value_mode_too(lib, trot):
     line = failed(upload(lib, trot, env={"ALT_QUERY": "first", "ALT_TABLE_BAD": 800}), 6)
-    assert "TABLE(800) = 1 on the controller, the pulse table has 0 (row 100, axis column 0)" in line
+    assert off_by_one(trot, 800) in line
 
 
 def test_one_table_value_off_by_one_stops_at_step_6_naming_it(lib, trot):
     line = failed(upload(lib, trot, "--run", env={"ALT_TABLE_BAD": 17}), 6)
-    assert "TABLE(17) = -7 on the controller, the pulse table has -8 (row 2, axis column 1)" in line
+    assert off_by_one(trot, 17) in line
 
 
 # ----------------------------------------------------------------------------- messages
@@ -244,8 +261,15 @@ def test_a_download_error_carries_its_code_and_closes(lib, trot, tmp_path):
 
 
 def test_a_code_without_description_is_shown_by_number(lib, trot):
-    line = failed(upload(lib, trot, env={"ALT_DOWN_ERR": 30001, "ALT_NODESC": 1}), 3)
-    assert "returned error 30001: error 30001" in line
+    line = failed(upload(lib, trot, env={"ALT_DOWN_ERR": 30077, "ALT_NODESC": 1}), 3)
+    assert "returned error 30077: error 30077" in line
+
+
+@pytest.mark.parametrize("code, words", [(20003, "the command or its reply timed out"),
+                                         (20009, "invalid handle"), (20030, "the message buffer is too small")])
+def test_a_code_the_library_has_no_text_for_gets_our_own_words(lib, trot, code, words):
+    line = failed(upload(lib, trot, env={"ALT_DOWN_ERR": code, "ALT_NODESC": 1}), 3)
+    assert f"returned error {code}: {words}" in line and "zmc-gait's words" in line
 
 
 def test_an_online_command_error_stops_at_step_2(lib, trot):
@@ -283,32 +307,30 @@ def test_a_library_that_answers_no_ack_stops_at_step_2(lib, trot):
 
 
 def test_messages_that_never_come_fail_step_5_within_the_banner_wait(lib, trot, monkeypatch):
-    from hil.zmotion.binding import ZmotionLibrary, locate
+    from hil.zmotion.session import load
     from hil.zmotion.upload import StepFailed, Target, upload_zmotion
 
     monkeypatch.setenv("ALT_NOANSWER", "message")
-    with pytest.raises(StepFailed) as exc:
-        upload_zmotion(trot, Target(ip="127.0.0.1"), lib=ZmotionLibrary(locate(lib)), banner_timeout=0.3)
+    with load(lib) as z, pytest.raises(StepFailed) as exc:
+        upload_zmotion(trot, Target(ip="127.0.0.1"), lib=z, banner_timeout=0.3)
     assert exc.value.step == 5 and "no banner within 0.3 s" in str(exc.value)
 
 
 @pytest.mark.parametrize("call, step", [("execute", 2), ("state", 4)])
-def test_a_library_call_that_never_returns_is_given_up_within_its_bound(libdir, trot, tmp_path, monkeypatch,
-                                                                       call, step):
-    from hil.zmotion.binding import ZmotionLibrary, locate
+def test_a_library_call_that_never_returns_is_given_up_within_its_bound(lib, trot, monkeypatch, call, step):
+    from hil.zmotion.session import load
     from hil.zmotion.upload import StepFailed, Target, upload_zmotion
 
-    own = tmp_path / f"block_{call}.so"  # its own copy: the stuck call stays in that copy
-    shutil.copy(libdir / "libzmotion.so", own)
     monkeypatch.setenv("ALT_BLOCK", call)
     monkeypatch.setenv("ALT_BLOCK_S", "3")
-    z = ZmotionLibrary(locate(own))
     # the library would return after 3 s and the upload then pass: failing proves the bound
     # (2 x 100 ms + 1 s) fired first
-    with pytest.raises(StepFailed) as exc:
-        upload_zmotion(trot, Target(ip="127.0.0.1"), lib=z, timeout_ms=100)
+    with load(lib) as z:
+        with pytest.raises(StepFailed) as exc:
+            upload_zmotion(trot, Target(ip="127.0.0.1"), lib=z, timeout_ms=100)
+        assert z.child.proc.poll() is not None  # the library's process was stopped
     assert exc.value.step == step, str(exc.value)
-    assert "did not return within 1.2 s" in str(exc.value)
+    assert "did not return within 1.2 s; its process was stopped" in str(exc.value)
 
 
 # ----------------------------------------------------------------------------- the library itself
@@ -372,24 +394,28 @@ def test_the_binding_passes_writable_buffers_and_the_handle_by_reference():
 
 
 def test_the_run_watcher_reads_axes_one_by_one_when_star_dpos_is_unknown(lib, trot, monkeypatch):
+    import math
+
     from hil.link.watch import ZmotionSource
-    from hil.zmotion.binding import ZmotionLibrary, locate
+    from hil.zmotion.session import load
 
     monkeypatch.setenv("ALT_DPOS", "star")
-    with ZmotionLibrary(locate(lib)).open_eth("127.0.0.1") as conn:
+    with load(lib) as z, z.open_eth("127.0.0.1") as conn:
         conn.bas_down(trot)
         src = ZmotionSource(conn, axes=[0, 1, 6, 7])
-        assert src.read() == [0.0, 0.0, 0.0, 0.0]
+        got = src.read()  # each value at its axis's index; axes not asked are NaN
+        assert [got[a] for a in (0, 1, 6, 7)] == [0.0, 0.0, 0.0, 0.0]
+        assert len(got) == 8 and all(math.isnan(got[a]) for a in (2, 3, 4, 5))
         assert src.name == "zmotion ?DPOS(0) DPOS(1) DPOS(6) DPOS(7)"
 
 
 def test_the_run_watcher_joins_message_lines_split_over_reads(lib, trot, monkeypatch):
     from hil.link.watch import ZmotionSource
-    from hil.zmotion.binding import ZmotionLibrary, locate
+    from hil.zmotion.session import load
 
     monkeypatch.setenv("ALT_MSG_CHUNK", "9")
     monkeypatch.setenv("ALT_MSG_CRLF", "1")
-    with ZmotionLibrary(locate(lib)).open_eth("127.0.0.1") as conn:
+    with load(lib) as z, z.open_eth("127.0.0.1") as conn:
         conn.bas_down(trot)
         src = ZmotionSource(conn)
         for _ in range(40):
@@ -399,30 +425,28 @@ def test_the_run_watcher_joins_message_lines_split_over_reads(lib, trot, monkeyp
 
 
 def test_a_release_whose_line_never_comes_counts_when_the_flag_reads_back_1(lib, trot, monkeypatch):
-    from hil.zmotion.binding import ZmotionLibrary, locate
+    from hil.zmotion.session import load
     from hil.zmotion.upload import Target, upload_zmotion
 
     monkeypatch.setenv("ALT_RELEASED", "silent")
-    r, _ = upload_zmotion(trot, Target(ip="127.0.0.1"), lib=ZmotionLibrary(locate(lib)), run=True,
-                          release_timeout=0.3)
+    with load(lib) as z:
+        r, _ = upload_zmotion(trot, Target(ip="127.0.0.1"), lib=z, run=True, release_timeout=0.3)
     assert r.released
     assert "MODBUS_REG(9000) reads 1 and the program runs, but its 'zmc-gait: released' line did not " \
            "arrive within 0.3 s" in r.summary()
 
 
-def test_an_open_that_never_returns_is_given_up_at_the_open_bound(libdir, trot, tmp_path, monkeypatch):
-    from hil.zmotion import binding
+def test_an_open_that_never_returns_is_given_up_at_the_open_bound(lib, trot, monkeypatch):
+    from hil.zmotion import session
     from hil.zmotion.upload import StepFailed, Target, upload_zmotion
 
-    own = tmp_path / "block_open.so"
-    shutil.copy(libdir / "libzmotion.so", own)
     monkeypatch.setenv("ALT_BLOCK", "open")
     monkeypatch.setenv("ALT_BLOCK_S", "2")
-    monkeypatch.setattr(binding, "OPEN_LIMIT_S", 0.3)
-    with pytest.raises(StepFailed) as exc:
-        upload_zmotion(trot, Target(ip="127.0.0.1"), lib=binding.ZmotionLibrary(binding.locate(own)))
+    monkeypatch.setattr(session, "OPEN_LIMIT_S", 0.3)
+    with session.load(lib) as z, pytest.raises(StepFailed) as exc:
+        upload_zmotion(trot, Target(ip="127.0.0.1"), lib=z)
     assert exc.value.step == 2
-    assert "cannot open 127.0.0.1: ZMC_OpenEth returned error 30000: the library did not return within 0.3 s" \
+    assert "cannot open 127.0.0.1: ZMC_OpenEth: the library did not return within 0.3 s; its process was stopped" \
         in str(exc.value)
 
 

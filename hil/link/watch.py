@@ -14,7 +14,9 @@ query and receiving the reply. So samples are aligned against a local determinis
 of the same program (same release) by **monotone matching**: each sample is placed at the
 earliest replay tick, at or after the previous sample's tick, where every axis agrees within
 the tolerance T. A run passes when every sample finds its tick and the matched ticks reach
-the end of the replay's motion. T = ``tolerance`` (option) + the resolution of the reading:
+the end of the replay's motion. **Every axis the program drives must be in every sample**: a
+controller that answers fewer axes (``?*DPOS`` giving 4 of 8) fails the run naming the first
+axis missing; it is never compared on the axes it happened to answer. T = ``tolerance`` (option) + the resolution of the reading:
 half the last printed decimal for ``?*DPOS`` (4 decimals: 5e-5 pulse), half a float32 step at
 the largest position for Modbus. No latency term enters T: a sample is compared with what
 the controller really commanded at *some* tick in order, not at a guessed instant; the
@@ -80,8 +82,10 @@ class ZmotionSource:
         self._cmd = "?*DPOS"
 
     def read(self) -> list[float]:
-        """``?*DPOS``; if the controller does not answer it, ``?DPOS(a) DPOS(b) ...`` for the
-        program's axes from then on."""
+        """``?*DPOS`` (value i = axis i, as many as the controller answers); if the controller
+        does not answer it, ``?DPOS(a) DPOS(b) ...`` for the program's axes from then on, each
+        value placed at its axis's index (NaN at the axes not asked; a short answer leaves the
+        missing ones NaN too)."""
         from hil.zmotion.binding import ZmotionError
         from hil.zmotion.upload import numbers_reply
 
@@ -93,7 +97,12 @@ class ZmotionSource:
             self._cmd = "?" + " ".join(f"DPOS({a})" for a in self.axes)
             self.name = f"zmotion {self._cmd}"
             got = numbers_reply(self.conn.execute(self._cmd), self._cmd)
-        return got
+        if self._cmd == "?*DPOS":
+            return got
+        out = [float("nan")] * (max(self.axes) + 1)
+        for a, v in zip(self.axes, got):
+            out[a] = v
+        return out
 
     @property
     def messages(self) -> list[str]:
@@ -227,36 +236,52 @@ def _motion_end(pos: np.ndarray) -> int:
 
 
 class Matcher:
-    """Monotone matching of samples to replay rows (see module doc)."""
+    """Monotone matching of samples to replay rows (see module doc). ``required``: the axes every
+    sample must hold (the program's); a sample without one of them is unmatched and recorded in
+    ``missing`` as (sample index, missing axes, values answered)."""
 
-    def __init__(self, replay: np.ndarray, tolerance: float, chunk: int = 2048) -> None:
+    def __init__(self, replay: np.ndarray, tolerance: float, chunk: int = 2048,
+                 required: list[int] | None = None) -> None:
         self.replay = np.asarray(replay, dtype=np.float64)
         self.tol = float(tolerance)
         self.chunk = chunk
         self.pos = 0
         self.ticks: list[int] = []
         self.unmatched: int | None = None  #: index of the first sample with no tick, or None
+        self.missing: tuple[int, list[int], int] | None = None
+        self.required = sorted(set(required or []))
         self.end = _motion_end(self.replay)
 
+    def _no_tick(self) -> bool:
+        if self.unmatched is None:
+            self.unmatched = len(self.ticks)
+        self.ticks.append(-1)
+        return False
+
     def add(self, sample: np.ndarray, resolution: float) -> bool:
-        """Match one sample; False when no tick at or after the previous one fits it."""
+        """Match one sample; False when it lacks a required axis or no tick at or after the
+        previous one fits it (on every axis it holds, up to the replay's width)."""
         s = np.asarray(sample, dtype=np.float64)
+        lacking = [a for a in self.required if a >= len(s) or np.isnan(s[a])]
+        if lacking:
+            if self.missing is None:
+                self.missing = (len(self.ticks), lacking, int(np.count_nonzero(~np.isnan(s))))
+            return self._no_tick()
         ax = min(len(s), self.replay.shape[1])
+        cols = np.flatnonzero(~np.isnan(s[:ax]))
+        want = s[cols]
         tol = self.tol + resolution
         i = self.pos
         n = len(self.replay)
         while i < n:
-            block = self.replay[i:i + self.chunk, :ax]
-            ok = np.flatnonzero(np.all(np.abs(block - s[:ax]) <= tol, axis=1))
+            block = self.replay[i:i + self.chunk][:, cols]
+            ok = np.flatnonzero(np.all(np.abs(block - want) <= tol, axis=1))
             if ok.size:
                 self.pos = i + int(ok[0])
                 self.ticks.append(self.pos)
                 return True
             i += self.chunk
-        if self.unmatched is None:
-            self.unmatched = len(self.ticks)
-        self.ticks.append(-1)
-        return False
+        return self._no_tick()
 
     @property
     def reached_end(self) -> bool:
@@ -289,7 +314,8 @@ class WatchReport:
 
 
 def _float32_resolution(x: np.ndarray) -> float:
-    m = float(np.max(np.abs(x))) if x.size else 0.0
+    finite = x[np.isfinite(x)] if x.size else x
+    m = float(np.max(np.abs(finite))) if finite.size else 0.0
     return float(np.spacing(np.float32(m))) / 2.0
 
 
@@ -298,21 +324,30 @@ def _float32_resolution(x: np.ndarray) -> float:
 IDLE_SLEEP_S = 0.001
 
 
-def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manifest: dict | None = None,
-          flag_reg: int | None, seconds: float, tolerance: float = 0.0, release: bool = False,
-          wall_limit: float | None = None, poll_interval: float = 0.0, filename: str = "<program>",
-          idle_sleep: float = IDLE_SLEEP_S,
-          progress: Callable[[int, int], None] | None = None) -> WatchReport:
-    """Sample ``source`` during the run and validate (see module doc).
+@dataclass
+class _Samples:
+    """What sampling collected: positions, host seconds since the release, reading resolution."""
 
-    ``release``: set the start flag first (the Modbus route; ``upload --run`` has done it on the
-    zmotion route). ``seconds``: simulated seconds of the local replay (the run's bound);
-    ``wall_limit``: wall seconds of sampling at most (default ``seconds`` + 10).
-    ``idle_sleep``: wall seconds to wait before the next sample after two equal samples
-    (a still controller is not polled in a busy loop).
-    Sampling stops when the program has finished (``source.finished()``), when the matched
-    samples have reached the end of the replay's motion, or at ``wall_limit``.
-    """
+    rows: list[list[float]] = field(default_factory=list)
+    wall: list[float] = field(default_factory=list)
+    res: list[float] = field(default_factory=list)
+    end_reason: str = "wall-clock limit"
+
+    def take(self, source: DposSource, matcher: Matcher, t0: float, fixed_res: float) -> float:
+        """Read one sample and match it; returns its host time (s since ``t0``)."""
+        s = np.asarray(source.read(), dtype=np.float64)
+        now = time.monotonic() - t0
+        self.rows.append(list(s))
+        self.wall.append(now)
+        self.res.append(fixed_res or _float32_resolution(s))
+        matcher.add(s, self.res[-1])
+        return now
+
+
+def _replay_for(source: DposSource, text: str, robot: Any, table: Any, manifest: dict | None,
+                flag_reg: int | None, seconds: float, filename: str) -> tuple[Any, Any]:
+    """The local replay's trace and its validation (None without a table); the source is closed
+    on every way out with an error."""
     from hil.link.replay import _validate
     from hil.zbasic import BasicError
 
@@ -324,69 +359,57 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
         source.close()
         raise ProgramError(f"local replay of the program: {exc}") from None
     try:
-        rp = np.asarray(trace.dpos, dtype=np.float64)
-        validation = _validate(trace, table, robot, manifest) if table is not None else None
-        matcher = Matcher(rp, tolerance)
+        return trace, (_validate(trace, table, robot, manifest) if table is not None else None)
     except BaseException:
         source.close()  # the controller's handle is closed on every way out
         raise
-    wall_limit = seconds + 10.0 if wall_limit is None else wall_limit
-    rows: list[list[float]] = []
-    wall: list[float] = []
-    res: list[float] = []
-    end_reason = "wall-clock limit"
-    if release and flag_reg is not None:
-        try:
-            source.release(flag_reg)
-        except BaseException:
-            source.close()
-            raise
+
+
+def _end_of_run(source: DposSource, matcher: Matcher, got: _Samples, t0: float, fixed_res: float) -> str | None:
+    """Why sampling stops after the sample just taken, or None to go on."""
+    if matcher.unmatched is not None:
+        return "a sample did not match the replay"
+    if matcher.reached_end:
+        return "the samples reached the end of the planned motion"
+    why = source.finished()
+    if why is not None:
+        got.take(source, matcher, t0, fixed_res)  # the final position
+        return f"the controller reports: {why}"
+    if len(got.rows) >= MAX_SAMPLES:
+        return f"{MAX_SAMPLES} samples"
+    return None
+
+
+def _sample(source: DposSource, matcher: Matcher, wall_limit: float, poll_interval: float, idle_sleep: float,
+            progress: Callable[[int, int], None] | None) -> _Samples:
+    """Sample until the run is over (:func:`_end_of_run`) or ``wall_limit``; closes the source."""
+    got = _Samples()
     t0 = time.monotonic()
     fixed_res = float(getattr(source, "resolution", 0.0))
     try:
         while True:
-            s = np.asarray(source.read(), dtype=np.float64)
-            now = time.monotonic() - t0
-            r = fixed_res or _float32_resolution(s)
-            rows.append(list(s))
-            wall.append(now)
-            res.append(r)
-            matcher.add(s, r)
+            now = got.take(source, matcher, t0, fixed_res)
             if progress:
                 progress(min(matcher.pos, matcher.end), max(matcher.end, 1))
-            if matcher.unmatched is not None:
-                end_reason = "a sample did not match the replay"
-                break
-            if matcher.reached_end:
-                end_reason = "the samples reached the end of the planned motion"
-                break
-            why = source.finished()
+            why = _end_of_run(source, matcher, got, t0, fixed_res)
             if why is not None:
-                s = np.asarray(source.read(), dtype=np.float64)  # final position
-                rows.append(list(s))
-                wall.append(time.monotonic() - t0)
-                res.append(fixed_res or _float32_resolution(s))
-                matcher.add(s, res[-1])
-                end_reason = f"the controller reports: {why}"
+                got.end_reason = why
                 break
             if now > wall_limit:
                 break
-            if len(rows) >= MAX_SAMPLES:
-                end_reason = f"{MAX_SAMPLES} samples"
-                break
             if poll_interval:
                 time.sleep(poll_interval)
-            elif idle_sleep and len(rows) > 1 and rows[-1] == rows[-2]:
+            elif idle_sleep and len(got.rows) > 1 and got.rows[-1] == got.rows[-2]:
                 time.sleep(idle_sleep)  # nothing moved since the last sample: no busy loop
     finally:
         source.close()
-    d = np.asarray(rows, dtype=np.float64)
-    w = np.asarray(wall, dtype=np.float64)
-    t = np.asarray(matcher.ticks, dtype=np.int64)
-    rep = WatchReport(source.name, d, w, t)
+    return got
+
+
+def _timing(trace: Any, matcher: Matcher, t: np.ndarray, w: np.ndarray, tolerance: float, worst_res: float,
+            end_reason: str) -> dict[str, Any]:
     period = float(trace.servo_period)
-    worst_res = max(res) if res else 0.0
-    rep.timing = {
+    return {
         "alignment": ("monotone matching: each sample placed at the earliest replay tick at or after the previous "
                       "sample's tick where every axis agrees within the tolerance (no controller tick on this route)"),
         "tolerance_pulses": tolerance,
@@ -399,33 +422,89 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
         "servo_period_s": period,
         "stopped_because": end_reason,
     }
-    died = end_reason.startswith("the controller reports: the program stopped with a run-time error")
-    if died:
-        rep.checks.append(Check("program_ran", False, end_reason.removeprefix("the controller reports: ")))
-    tol_text = f"tolerance {tolerance:g} + read resolution {worst_res:.3g} pulses"
+
+
+def _unmatched_check(matcher: Matcher, d: np.ndarray, w: np.ndarray, t: np.ndarray, rp: np.ndarray,
+                     tol_text: str) -> Check:
+    """The failed check for the first sample that found no tick."""
+    if matcher.missing is not None:
+        k, lacking, answered = matcher.missing
+        need = max(matcher.required) + 1
+        return Check("samples_hold_every_axis", False,
+                     f"sample {k} (host {w[k]:.3f} s after release) has no value for axis {lacking[0]}, which the "
+                     f"program drives: the controller answered {answered} of {need} axes"
+                     + (f" (missing: {', '.join(map(str, lacking))})" if len(lacking) > 1 else "")
+                     + "; the run cannot be checked on the axes it did not answer")
+    k = matcher.unmatched
+    s = d[k]
+    prev = int(t[k - 1]) if k > 0 else 0
+    seg = rp[prev:]
+    cols = min(len(s), seg.shape[1])
+    diff = np.nan_to_num(np.abs(seg[:, :cols] - s[:cols]), nan=0.0)
+    j = int(np.argmin(diff.max(axis=1))) if len(seg) else 0
+    ax = int(np.argmax(diff[j])) if len(seg) else 0
+    return Check("samples_match_replay", False,
+                 f"sample {k} (host {w[k]:.3f} s after release) matches no replay tick from {prev} "
+                 f"on: closest tick {prev + j}, axis {ax}: controller {s[ax]:g}, replay "
+                 f"{seg[j, ax] if len(seg) else float('nan'):.6g} ({tol_text})")
+
+
+def _match_checks(matcher: Matcher, d: np.ndarray, w: np.ndarray, t: np.ndarray, rp: np.ndarray,
+                  tol_text: str, end_reason: str) -> list[Check]:
+    """The checks of the samples against the replay: matched in order, covering the plan."""
     if matcher.unmatched is not None:
-        k = matcher.unmatched
-        s = d[k]
-        prev = int(t[k - 1]) if k > 0 else 0
-        seg = rp[prev:]
-        err = np.abs(seg[:, :len(s)] - s[:seg.shape[1]]).max(axis=1) if len(seg) else np.zeros(1)
-        j = int(np.argmin(err))
-        ax = int(np.argmax(np.abs(seg[j, :len(s)] - s[:seg.shape[1]])))
-        rep.checks.append(Check("samples_match_replay", False,
-                                f"sample {k} (host {w[k]:.3f} s after release) matches no replay tick from {prev} "
-                                f"on: closest tick {prev + j}, axis {ax}: controller {s[ax]:g}, replay "
-                                f"{seg[j, ax]:.6g} ({tol_text})"))
+        return [_unmatched_check(matcher, d, w, t, rp, tol_text)]
+    out = [Check("samples_match_replay", True, f"{len(t)} samples matched replay ticks {int(t[0]) if len(t) else 0}.."
+                                               f"{matcher.pos} in order ({tol_text})")]
+    if matcher.pos >= matcher.end:
+        out.append(Check("samples_cover_plan", True,
+                         f"the samples reached the end of the planned motion (tick {matcher.end})"))
     else:
-        rep.checks.append(Check("samples_match_replay", True,
-                                f"{len(t)} samples matched replay ticks {int(t[0]) if len(t) else 0}.."
-                                f"{matcher.pos} in order ({tol_text})"))
-        if matcher.pos >= matcher.end:
-            rep.checks.append(Check("samples_cover_plan", True,
-                                    f"the samples reached the end of the planned motion (tick {matcher.end})"))
-        else:
-            rep.checks.append(Check("samples_cover_plan", False,
-                                    f"sampling ended at replay tick {matcher.pos} of {matcher.end} "
-                                    f"({end_reason})"))
+        out.append(Check("samples_cover_plan", False,
+                         f"sampling ended at replay tick {matcher.pos} of {matcher.end} ({end_reason})"))
+    return out
+
+
+def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manifest: dict | None = None,
+          flag_reg: int | None, seconds: float, tolerance: float = 0.0, release: bool = False,
+          wall_limit: float | None = None, poll_interval: float = 0.0, filename: str = "<program>",
+          idle_sleep: float = IDLE_SLEEP_S, axes: list[int] | None = None,
+          progress: Callable[[int, int], None] | None = None) -> WatchReport:
+    """Sample ``source`` during the run and validate (see module doc).
+
+    ``release``: set the start flag first (the Modbus route; ``upload --run`` has done it on the
+    zmotion route). ``seconds``: simulated seconds of the local replay (the run's bound);
+    ``wall_limit``: wall seconds of sampling at most (default ``seconds`` + 10).
+    ``idle_sleep``: wall seconds to wait before the next sample after two equal samples
+    (a still controller is not polled in a busy loop). ``axes``: the axes the program drives,
+    which every sample must hold (default: the axes that move in the replay).
+    Sampling stops when the program has finished (``source.finished()``), when the matched
+    samples have reached the end of the replay's motion, or at ``wall_limit``.
+    """
+    trace, validation = _replay_for(source, text, robot, table, manifest, flag_reg, seconds, filename)
+    rp = np.asarray(trace.dpos, dtype=np.float64)
+    if axes is None:
+        axes = [int(a) for a in np.flatnonzero(np.any(rp != rp[:1], axis=0))] if len(rp) else []
+    matcher = Matcher(rp, tolerance, required=axes)
+    if release and flag_reg is not None:
+        try:
+            source.release(flag_reg)
+        except BaseException:
+            source.close()
+            raise
+    got = _sample(source, matcher, seconds + 10.0 if wall_limit is None else wall_limit, poll_interval,
+                  idle_sleep, progress)
+    width = max((len(r) for r in got.rows), default=0)
+    d = np.asarray([r + [float("nan")] * (width - len(r)) for r in got.rows], dtype=np.float64)
+    w = np.asarray(got.wall, dtype=np.float64)
+    t = np.asarray(matcher.ticks, dtype=np.int64)
+    rep = WatchReport(source.name, d, w, t)
+    worst_res = max(got.res) if got.res else 0.0
+    rep.timing = _timing(trace, matcher, t, w, tolerance, worst_res, got.end_reason)
+    if got.end_reason.startswith("the controller reports: the program stopped with a run-time error"):
+        rep.checks.append(Check("program_ran", False, got.end_reason.removeprefix("the controller reports: ")))
+    tol_text = f"tolerance {tolerance:g} + read resolution {worst_res:.3g} pulses"
+    rep.checks.extend(_match_checks(matcher, d, w, t, rp, tol_text, got.end_reason))
     if validation is not None:
         rep.checks.extend(Check(c.name, c.passed, c.detail) for c in validation)
     else:
@@ -478,7 +557,7 @@ def serial_via_zmotion(program: Any, target: Any, *, lib: Any, robot: Any = None
         raise
     rep = watch(source, exp.text, robot, table=exp.table, manifest=exp.manifest,
                 flag_reg=exp.flag_reg, seconds=seconds, tolerance=tolerance, wall_limit=wall_limit,
-                filename=str(program))
+                filename=str(program), axes=_program_axes(exp))
     rep.upload = result
     return rep
 
@@ -493,7 +572,7 @@ def serial_via_modbus(program: Any, *, url: str | None = None, host: str | None 
     and validate. No vendor code."""
     from pathlib import Path
 
-    from hil.zmotion.upload import expectation
+    from hil.zmotion.upload import _program_axes, expectation
 
     exp = expectation(Path(program))
     robot, seconds = _robot_and_seconds(exp, robot, seconds)
@@ -502,7 +581,7 @@ def serial_via_modbus(program: Any, *, url: str | None = None, host: str | None 
     src = ModbusSource(axes, url=url, host=host, port=port, baud=baud, unit=unit)
     return watch(src, exp.text, robot, table=exp.table, manifest=exp.manifest, flag_reg=exp.flag_reg,
                  seconds=seconds, tolerance=tolerance, release=release, wall_limit=wall_limit,
-                 filename=str(program), progress=progress)
+                 filename=str(program), progress=progress, axes=_program_axes(exp))
 
 
 def summary_line(rep: WatchReport) -> str:

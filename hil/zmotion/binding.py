@@ -14,19 +14,25 @@ holding it). Linux x86-64: ``libzmotion.so`` through :class:`ctypes.CDLL`, with
 one line saying what to install and where to point); a failing call is :class:`ZmotionError`
 carrying the code and ``ZMC_GetErrcodeDescription`` text.
 
-Every call runs on one worker thread (:class:`_Caller`) and is waited for at most a stated
-bound, so a library that never returns cannot hang zmc-gait. Only :data:`CORE_CALLS` must be
-exported; route-specific calls are checked with :meth:`ZmotionLibrary.require` (exit 2 naming
-the call), optional ones are skipped or replaced when absent.
+**This module runs only inside the library's child process** (:mod:`hil.zmotion.worker`,
+supervised by :mod:`hil.zmotion.session`): calls are made directly, with no thread and no time
+limit of their own; the parent enforces every deadline and survives a crash. Only
+:data:`CORE_CALLS` must be exported; route-specific calls are checked with
+:meth:`ZmotionLibrary.require` (exit 2 naming the call), optional ones are skipped or replaced
+when absent.
+
+The real library's rules (measured on the two public Linux builds, docs/real-zmc432.md): the
+file name given to ``ZMC_MakeOneFileZpj`` is at most 25 bytes and ends ``.bas``/``.plc`` (else
+20013 / 20011), its folder must be short (about 1 KiB aborts the library), ``basdir`` must come
+back as that folder (a build that returns anything else cannot download), ``ZMC_Resume`` starts
+a downloaded program, and on Windows ``ZMC_SetComDefaultBaud`` takes Win32 stop-bit values.
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
-import queue
 import sys
-import threading
 from ctypes import (POINTER, byref, c_bool, c_char_p, c_int32, c_uint8, c_uint16, c_uint32, c_void_p,
                     create_string_buffer)
 from dataclasses import dataclass
@@ -56,35 +62,60 @@ class LibraryMissingError(ZmcGaitError):
     exit_code = 2
 
 
+#: Longest library text (an error description, a reply quoted in an error) kept, characters:
+#: a library that hands out a 1 MiB error line must not have it echoed whole.
+MAX_TEXT_CHARS = 160
+
+
+def short_text(text: str, limit: int = MAX_TEXT_CHARS) -> str:
+    """``text`` on one line (whitespace runs joined), cut to ``limit`` characters with a note."""
+    one = " ".join(str(text).split())
+    return one if len(one) <= limit else f"{one[:limit]}... ({len(one)} characters)"
+
+
 class ZmotionError(ZmcGaitError):
     """A ``ZMC_*`` call returned a non-zero code (exit 1): ``call``, ``code``, ``description``."""
 
     exit_code = 1
 
     def __init__(self, call: str, code: int, description: str, detail: str = "") -> None:
+        description, detail = short_text(description), short_text(detail)
         self.call, self.code, self.description, self.detail = call, int(code), description, detail
         extra = f" ({detail})" if detail else ""
         super().__init__(f"{call} returned error {code}: {description}{extra}")
 
 
+#: Our own words for codes the library's ZMC_GetErrcodeDescription has no text for (it returns
+#: NULL outside its table of 40; measured on both Linux builds). 2000x/3000x: the vendor header
+#: and helper source; 3402: what the 538k build returns when nothing answers its open (assumed
+#: meaning, from its 5 s wait).
+OWN_TEXT: dict[int, str] = {
+    20002: "command longer than 1000 characters",
+    20003: "the command or its reply timed out",
+    20009: "invalid handle (closed, or never opened)",
+    20030: "the message buffer is too small",
+    30000: "no acknowledgement from the controller",
+    30001: "acknowledgement error",
+    30002: "bad parameter",
+    3402: "no answer from the controller to the open request",
+}
+
+
 @dataclass(frozen=True)
 class LibraryLocation:
-    """Where the library files are: ``main`` holds the ``ZMC_*`` calls; ``extra`` must load too."""
+    """Where the library file is (an absolute path): ``main`` holds every ``ZMC_*`` call."""
 
     main: Path
-    extra: tuple[Path, ...] = ()
     windows: bool = False
 
 
 def _names(platform: str) -> tuple[str, ...]:
-    return ("zmotion.dll", "zauxdll.dll") if platform.startswith("win") else ("libzmotion.so",)
+    return ("zmotion.dll",) if platform.startswith("win") else ("libzmotion.so",)
 
 
 def _missing(why: str, platform: str) -> LibraryMissingError:
-    if platform.startswith("win"):
-        what = "zmotion.dll and zauxdll.dll (x64 or x86, as your Python)"
-    else:
-        what = "libzmotion.so (Linux x86-64)"
+    what = "zmotion.dll (x64 or x86, as your Python)" if platform.startswith("win") else \
+        "libzmotion.so (Linux x86-64)"
     return LibraryMissingError(
         f"Zmotion PC library not found ({why}): install the vendor's PC library ({what}, from "
         f"Zmotion's PC SDK; zmc-gait never ships it) and point to it with --zmotion-lib PATH "
@@ -95,7 +126,10 @@ def locate(path: str | os.PathLike[str] | None = None, *, env: Mapping[str, str]
            platform: str | None = None) -> LibraryLocation:
     """Find the library: ``path`` (``--zmotion-lib``), else ``$ZMOTION_LIB``; a file or a folder.
 
-    Raises :class:`LibraryMissingError` when neither is given or the files are not there.
+    The result is an absolute path, so the loader never searches ``LD_LIBRARY_PATH`` or the
+    system folders for it (``./libzmotion.so``, ``.`` and a bare name all mean a file here).
+    On Windows only ``zmotion.dll`` is needed (``zauxdll.dll`` holds only ``ZAux_*`` helpers).
+    Raises :class:`LibraryMissingError` when neither is given or the file is not there.
     """
     env = os.environ if env is None else env
     platform = sys.platform if platform is None else platform
@@ -103,27 +137,18 @@ def locate(path: str | os.PathLike[str] | None = None, *, env: Mapping[str, str]
     source = "--zmotion-lib" if path is not None else ENV_VAR
     if not given:
         raise _missing(f"neither --zmotion-lib nor {ENV_VAR} is set", platform)
-    p = Path(given).expanduser()
-    names = _names(platform)
-    if p.is_dir():
-        folder = p
-        main = folder / names[0]
-    else:
-        folder = p.parent
-        main = p
+    p = Path(os.path.abspath(Path(given).expanduser()))
+    name = _names(platform)[0]
+    folder, main = (p, p / name) if p.is_dir() else (p.parent, p)
     if not main.is_file():
         if main.exists():  # /dev/zero, a FIFO ...: there, but not a library file
             from codegen.fileio import file_kind
 
-            raise _missing(f"{source}={given}: {main} is {file_kind(main.stat().st_mode)}, not a regular file",
-                           platform)
-        raise _missing(f"{source}={given}: no {main.name if p.is_dir() else 'such file'}"
+            raise _missing(f"{source}={short_text(given, 80)}: {main} is {file_kind(main.stat().st_mode)}, "
+                           "not a regular file", platform)
+        raise _missing(f"{source}={short_text(given, 80)}: no {main.name if p.is_dir() else 'such file'}"
                        + (f" in {folder}" if p.is_dir() else ""), platform)
-    extra = tuple(folder / n for n in names[1:])
-    for e in extra:
-        if not e.is_file():
-            raise _missing(f"{source}={given}: {e.name} is missing beside {main.name}", platform)
-    return LibraryLocation(main=main, extra=extra, windows=platform.startswith("win"))
+    return LibraryLocation(main=main, windows=platform.startswith("win"))
 
 
 #: The vendor header's signatures of every call the binding may use: (restype, argtypes).
@@ -143,25 +168,22 @@ SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
     "ZMC_Pause": (c_int32, [c_void_p]),
     "ZMC_Stop": (c_int32, [c_void_p]),
     "ZMC_MakeOneFileZpj": (c_int32, [c_void_p, c_char_p, c_char_p]),
+    "ZMC_MakeZar2": (c_int32, [c_void_p, c_char_p, c_char_p, c_char_p, c_uint32]),
     "ZMC_MakeZarAndRamRun2": (c_int32, [c_void_p, c_void_p, c_char_p, c_char_p, c_uint32]),
     "ZMC_MakeZarAndDown2": (c_int32, [c_void_p, c_void_p, c_char_p, c_char_p, c_uint32]),
     "ZMC_Modbus_Get4x": (c_uint32, [c_void_p, c_uint16, c_uint16, POINTER(c_uint16)]),
     "ZMC_Modbus_Set4x": (c_uint32, [c_void_p, c_uint16, c_uint16, POINTER(c_uint16)]),
 }
 #: Calls every upload needs: a library without one of these is not Zmotion's (exit 2, named).
-#: The others are needed only by some routes (:meth:`ZmotionLibrary.require`) or are optional
-#: (ZMC_GetErrcodeDescription, ZMC_SetTimeOut, ZMC_DirectCommand, ZMC_Resume, the Modbus calls).
-CORE_CALLS = ("ZMC_Close", "ZMC_Execute", "ZMC_ReadMessage", "ZMC_GetState", "ZMC_MakeOneFileZpj")
-
-#: A library call may take ``CALL_TIMEOUT_FACTOR`` x its reply timeout (ZMC_SetTimeOut) +
-#: ``CALL_GRACE_S`` wall seconds before the binding gives up on it (a library that never returns):
-#: 11 s at the default 5000 ms.
-CALL_TIMEOUT_FACTOR = 2.0
-CALL_GRACE_S = 1.0
-#: Wall seconds ZMC_OpenEth / ZMC_OpenCom may take at most (an unreachable address).
-OPEN_LIMIT_S = 20.0
-#: Wall seconds a download (ZMC_MakeZarAndRamRun2 / ZMC_MakeZarAndDown2) may take at most.
-DOWNLOAD_LIMIT_S = 120.0
+#: ZMC_Resume is the run command (ZMC_RunZarFile(NULL)): after a ROM download nothing runs
+#: until it is called; every build seen exports it. The others are needed only by some routes
+#: (:meth:`ZmotionLibrary.require`) or are optional (ZMC_GetErrcodeDescription, ZMC_SetTimeOut,
+#: ZMC_DirectCommand, ZMC_MakeZar2, the Modbus calls).
+CORE_CALLS = ("ZMC_Close", "ZMC_Execute", "ZMC_ReadMessage", "ZMC_GetState", "ZMC_MakeOneFileZpj",
+              "ZMC_Resume")
+#: The file name ZMC_MakeOneFileZpj takes at most, bytes, and the endings it takes (any case).
+MAX_NAME_BYTES = 25
+NAME_ENDINGS = (".bas", ".plc")
 
 
 def _declare(lib: ctypes.CDLL) -> set[str]:
@@ -178,70 +200,26 @@ def _declare(lib: ctypes.CDLL) -> set[str]:
     return found
 
 
-class _Caller:
-    """Runs every library call on one worker thread and waits for it at most ``limit`` wall
-    seconds, so that a library that never returns cannot hang zmc-gait. A call that overruns
-    leaves the library wedged: later calls fail at once (ZMC_Close included: it is not safe to
-    call into a library that is still inside another call)."""
-
-    def __init__(self) -> None:
-        self._jobs: "queue.Queue[tuple[Any, tuple[Any, ...], dict[str, Any]]]" = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self.wedged: str | None = None
-
-    def _run(self) -> None:
-        while True:
-            job = self._jobs.get()
-            if job is None:
-                return
-            fn, args, box = job
-            try:
-                box["result"] = fn(*args)
-            except BaseException as exc:  # noqa: BLE001 - handed to the caller
-                box["error"] = exc
-            box["done"].set()
-
-    def shutdown(self) -> None:
-        """Let the worker thread end once it is idle."""
-        if self._thread is not None:
-            self._jobs.put(None)  # type: ignore[arg-type]
-            self._thread = None
-
-    def __call__(self, name: str, fn: Any, args: tuple[Any, ...], limit: float) -> Any:
-        if self.wedged is not None:
-            raise ZmotionError(name, 30000, f"not called: the library has not returned from {self.wedged}")
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="zmotion-calls", daemon=True)
-            self._thread.start()
-        box: dict[str, Any] = {"done": threading.Event()}
-        self._jobs.put((fn, args, box))
-        if not box["done"].wait(limit):
-            self.wedged = name
-            raise ZmotionError(name, 30000, f"the library did not return within {limit:g} s "
-                                            "(no answer from the controller)")
-        if "error" in box:
-            raise box["error"]
-        return box["result"]
+def stop_bits_value(windows: bool) -> int:
+    """``ZMC_SetComDefaultBaud``'s stop-bit argument for one stop bit: the Win32 value 0
+    (ONESTOPBIT; 1 would be 1.5 stop bits) on Windows, 1 on Linux."""
+    return 0 if windows else 1
 
 
 class ZmotionLibrary:
-    """The loaded vendor library. Open connections with :meth:`open_com` / :meth:`open_eth`."""
+    """The loaded vendor library (in the child process). Open connections with
+    :meth:`open_com` / :meth:`open_eth`."""
 
     def __init__(self, location: LibraryLocation) -> None:
         self.location = location
         loader = getattr(ctypes, "WinDLL", ctypes.CDLL) if location.windows else ctypes.CDLL
-        self._dll_dir = None
-        self._caller = _Caller()
         #: Reply timeout set with ZMC_SetTimeOut, ms (the vendor default is not documented: 5000 assumed).
         self.timeout_ms = 5000
-        if location.windows and hasattr(os, "add_dll_directory"):  # zauxdll.dll needs zmotion.dll
-            self._dll_dir = os.add_dll_directory(str(location.main.parent))
         try:
-            self.lib = loader(str(location.main))
-            self._extra = [loader(str(e)) for e in location.extra]
+            self.lib = loader(str(location.main))  # absolute: never searched for
         except OSError as exc:
             raise LibraryMissingError(
-                f"cannot load the Zmotion PC library {location.main}: {' '.join(str(exc).split())} (is it the "
+                f"cannot load the Zmotion PC library {location.main}: {short_text(str(exc))} (is it the "
                 f"build for this machine, e.g. Linux x86-64?)") from None
         self.calls = _declare(self.lib)
         missing = [n for n in CORE_CALLS if n not in self.calls]
@@ -252,11 +230,6 @@ class ZmotionLibrary:
             if not self.call("ZMC_LinuxLibInit"):
                 raise ZmotionError("ZMC_LinuxLibInit", -1, "library initialisation failed (returned false)")
 
-    def __del__(self) -> None:
-        caller = getattr(self, "_caller", None)
-        if caller is not None:
-            caller.shutdown()
-
     def require(self, *names: str) -> None:
         """Raise :class:`LibraryMissingError` (exit 2) naming the first of ``names`` not exported."""
         for n in names:
@@ -264,38 +237,25 @@ class ZmotionLibrary:
                 raise LibraryMissingError(f"{self.location.main} does not export {n}, which this route needs "
                                           "(an old or partial Zmotion PC library?)")
 
-    def wedged(self) -> str | None:
-        """The call the library never returned from, or None."""
-        return self._caller.wedged
-
     def has(self, name: str) -> bool:
         """Whether the library exports ``name``."""
         return name in self.calls
 
-    def call(self, name: str, *args: Any, limit: float | None = None) -> Any:
-        """Call ``name`` on the worker thread; ``limit``: wall seconds (default: the reply
-        timeout + :data:`CALL_GRACE_S`)."""
+    def call(self, name: str, *args: Any) -> Any:
+        """Call ``name`` (declared with the vendor signature) directly."""
         if name not in self.calls:
             raise LibraryMissingError(f"{self.location.main} does not export {name}")
-        if limit is None:
-            limit = self.call_limit(self.timeout_ms)
-        return self._caller(name, getattr(self.lib, name), args, limit)
-
-    @staticmethod
-    def call_limit(timeout_ms: float) -> float:
-        """Wall seconds a call whose reply timeout is ``timeout_ms`` may take."""
-        return CALL_TIMEOUT_FACTOR * float(timeout_ms) / 1000.0 + CALL_GRACE_S
+        return getattr(self.lib, name)(*args)
 
     def describe(self, code: int) -> str:
-        """``ZMC_GetErrcodeDescription(code)`` as text (``error N`` when it gives none)."""
-        if "ZMC_GetErrcodeDescription" not in self.calls:
-            return f"error {code}"
-        try:
-            raw = self.call("ZMC_GetErrcodeDescription", int(code), limit=CALL_GRACE_S)
-        except ZmotionError:
-            return f"error {code}"
-        text = " ".join(raw.decode(REPLY_ENCODING, "replace").split()) if raw else ""
-        return text or f"error {code}"
+        """The library's text for ``code``; our own (:data:`OWN_TEXT`) when it has none; cut to
+        :data:`MAX_TEXT_CHARS`."""
+        raw = self.call("ZMC_GetErrcodeDescription", int(code)) if self.has("ZMC_GetErrcodeDescription") else None
+        text = short_text(raw[:4 * MAX_TEXT_CHARS].decode(REPLY_ENCODING, "replace")) if raw else ""
+        if text:
+            return text
+        own = OWN_TEXT.get(int(code))
+        return f"{own} (zmc-gait's words: the library has no text for it)" if own else f"error {code}"
 
     def check(self, call: str, code: int, detail: str = "") -> None:
         """Raise :class:`ZmotionError` for a non-zero ``code``."""
@@ -305,23 +265,51 @@ class ZmotionLibrary:
 
     def open_com(self, comid: int, baud: int | None = None) -> "Connection":
         """``ZMC_OpenCom(comid)`` (Linux: ``/dev/ttyS<comid>``), after ``ZMC_SetComDefaultBaud``
-        when ``baud`` is given (8N1)."""
+        when ``baud`` is given (8 data bits, no parity, one stop bit: :func:`stop_bits_value`)."""
         self.require("ZMC_OpenCom")
         if baud is not None:
             self.require("ZMC_SetComDefaultBaud")
-            self.check("ZMC_SetComDefaultBaud", self.call("ZMC_SetComDefaultBaud", int(baud), 8, 0, 1))
+            self.check("ZMC_SetComDefaultBaud", self.call("ZMC_SetComDefaultBaud", int(baud), 8, 0,
+                                                          stop_bits_value(self.location.windows)))
         h = c_void_p()
-        self.check("ZMC_OpenCom", self.call("ZMC_OpenCom", int(comid), byref(h), limit=OPEN_LIMIT_S),
+        self.check("ZMC_OpenCom", self.call("ZMC_OpenCom", int(comid), byref(h)),
                    f"port {comid}" + (f", /dev/ttyS{comid}" if not self.location.windows else ""))
         return Connection(self, h, f"COM {comid}")
 
     def open_eth(self, ip: str) -> "Connection":
-        """``ZMC_OpenEth(ip)`` (TCP port 502)."""
+        """``ZMC_OpenEth(ip)`` (port 502)."""
         self.require("ZMC_OpenEth")
         h = c_void_p()
         ipbuf = create_string_buffer(ip.encode("ascii"))  # char* (not const): a writable copy
-        self.check("ZMC_OpenEth", self.call("ZMC_OpenEth", ipbuf, byref(h), limit=OPEN_LIMIT_S), ip)
+        self.check("ZMC_OpenEth", self.call("ZMC_OpenEth", ipbuf, byref(h)), ip)
         return Connection(self, h, ip)
+
+    def make_zpj(self, basfile: str) -> tuple[Any, bytes]:
+        """``ZMC_MakeOneFileZpj`` as the vendor's ``ZAux_BasDown`` calls it (two writable
+        ``char[4096]``; basdir filled with the folder first, for a library that leaves it to its
+        caller). Returns (zpj buffer, basdir). Raises :class:`ZmotionError` when the library
+        refuses the name or hands back a basdir that is not the file's folder (a build that
+        cannot download: it would crash in the packer)."""
+        name = _path_bytes(basfile, self.location.windows)
+        if len(name) >= ZPJ_BYTES:
+            raise ZmotionError("ZMC_MakeOneFileZpj", 30002, f"path longer than {ZPJ_BYTES - 1} bytes", "not called")
+        folder = os.path.dirname(name)
+        zpj = create_string_buffer(ZPJ_BYTES)
+        basdir = create_string_buffer(folder, ZPJ_BYTES)
+        self.check("ZMC_MakeOneFileZpj", self.call("ZMC_MakeOneFileZpj", zpj, basdir, create_string_buffer(name)),
+                   os.fsdecode(os.path.basename(name)))
+        got = basdir.value
+        if got.rstrip(b"/\\") != folder.rstrip(b"/\\"):
+            raise ZmotionError("ZMC_MakeOneFileZpj", 30002, f"hands back basdir {short_text(os.fsdecode(got), 60)!r}, "
+                               f"not the file's folder {short_text(os.fsdecode(folder), 60)!r}", "not downloaded")
+        return zpj, got
+
+    def make_zar(self, basfile: str, zarfile: str) -> None:
+        """Pack offline (no controller): :meth:`make_zpj`, then ``ZMC_MakeZar2`` into ``zarfile``."""
+        self.require("ZMC_MakeZar2")
+        zpj, basdir = self.make_zpj(basfile)
+        zar = create_string_buffer(_path_bytes(zarfile, self.location.windows))
+        self.check("ZMC_MakeZar2", self.call("ZMC_MakeZar2", zpj, basdir, zar, create_string_buffer(b""), 0))
 
 
 def _path_bytes(path: str, windows: bool) -> bytes:
@@ -351,21 +339,19 @@ class Connection:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _call(self, name: str, *args: Any, limit: float | None = None) -> Any:
+    def _call(self, name: str, *args: Any) -> Any:
         if self.h is None:
             raise ZmotionError(name, 30002, "the connection is closed")
-        return self.z.call(name, self.h, *args, limit=limit)
+        return self.z.call(name, self.h, *args)
 
     def close(self) -> None:
-        """``ZMC_Close`` (always, even on a NULL handle the library handed out); safe to call twice.
-        Skipped only when the library is still inside an earlier call that never returned."""
+        """``ZMC_Close`` (always, even on a NULL handle the library handed out); safe to call twice."""
         if self.h is None:
             return
         h, self.h = self.h, None
-        try:
-            self.z.call("ZMC_Close", h, limit=CALL_GRACE_S)
-        except ZmotionError as exc:
-            self.closed_with = str(exc)
+        code = self.z.call("ZMC_Close", h)
+        if code:
+            self.closed_with = f"ZMC_Close returned error {code}"
 
     def set_timeout(self, ms: int) -> None:
         """``ZMC_SetTimeOut``: reply timeout of every later call, ms (skipped if not exported)."""
@@ -395,9 +381,8 @@ class Connection:
         reply timeout)."""
         wait_ms = self.z.timeout_ms if wait_ms is None else wait_ms
         buf = create_string_buffer(REPLY_BYTES + 1)  # + 1: room for a NUL after resplen bytes
-        code = self._call("ZMC_Execute", self._cmd(cmd), int(wait_ms), buf, REPLY_BYTES,
-                          limit=self.z.call_limit(max(self.z.timeout_ms, int(wait_ms))))
-        reply = " ".join(self._text(buf).split())[:120] if code else ""
+        code = self._call("ZMC_Execute", self._cmd(cmd), int(wait_ms), buf, REPLY_BYTES)
+        reply = short_text(self._text(buf), 120) if code else ""
         self.z.check("ZMC_Execute", code, f"{cmd[:80]!r}" + (f": {reply}" if reply else "") if code else "")
         return self._text(buf)
 
@@ -433,9 +418,8 @@ class Connection:
         return int(s.value)
 
     def resume(self) -> None:
-        """``ZMC_Resume`` (skipped if not exported)."""
-        if self.z.has("ZMC_Resume"):
-            self.z.check("ZMC_Resume", self._call("ZMC_Resume"))
+        """``ZMC_Resume``: run the downloaded program (a core call: every build exports it)."""
+        self.z.check("ZMC_Resume", self._call("ZMC_Resume"))
 
     def pause(self) -> None:
         """``ZMC_Pause``."""
@@ -449,29 +433,19 @@ class Connection:
 
     def bas_down(self, basfile: str | os.PathLike[str], rom: bool = False) -> None:
         """Download one ``.bas`` file exactly as the vendor's ``ZAux_BasDown`` does:
-        ``ZMC_MakeOneFileZpj`` into two writable ``char[4096]`` buffers, then
-        ``ZMC_MakeZarAndRamRun2`` (RAM, ``rom=False``) or ``ZMC_MakeZarAndDown2`` (ROM) with an
-        empty password ``""`` and uid 0, then ``ZMC_Resume``. The download may take
-        :data:`DOWNLOAD_LIMIT_S` wall seconds at most."""
+        :meth:`ZmotionLibrary.make_zpj`, then ``ZMC_MakeZarAndRamRun2`` (RAM, ``rom=False``) or
+        ``ZMC_MakeZarAndDown2`` (ROM) with an empty password ``""`` and uid 0, then
+        ``ZMC_Resume``. ``basfile`` must already follow the library's rules (a short folder, a
+        name of at most 25 bytes ending ``.bas``: :mod:`hil.zmotion.packing` stages it)."""
         call = "ZMC_MakeZarAndDown2" if rom else "ZMC_MakeZarAndRamRun2"
         self.z.require(call)
-        name = _path_bytes(os.path.abspath(basfile), self.z.location.windows)
-        if len(name) >= ZPJ_BYTES:
-            raise ZmotionError("ZMC_MakeOneFileZpj", 30002, f"path longer than {ZPJ_BYTES - 1} bytes", "not called")
-        zpj = create_string_buffer(ZPJ_BYTES)
-        # the program's folder, already there if the library leaves basdir to its caller
-        basdir = create_string_buffer(os.path.dirname(name), ZPJ_BYTES)
-        namebuf = create_string_buffer(name)
-        self.z.check("ZMC_MakeOneFileZpj", self.z.call("ZMC_MakeOneFileZpj", zpj, basdir, namebuf),
-                     os.fsdecode(name))
+        zpj, basdir = self.z.make_zpj(os.path.abspath(basfile))
         password = create_string_buffer(b"")
-        self.z.check(call, self._call(call, zpj, basdir, password, 0, limit=DOWNLOAD_LIMIT_S))
+        self.z.check(call, self._call(call, zpj, create_string_buffer(basdir), password, 0))
         self.resume_error = None
         try:
             self.resume()
         except ZmotionError as exc:
-            if self.z.wedged():
-                raise
             # a library may refuse to resume a program that already runs: whether it runs is
             # for the caller's state check to say (it shows this error if it does not)
             self.resume_error = str(exc)
@@ -490,8 +464,3 @@ class Connection:
         arr = (c_uint16 * max(len(values), 1))(*[int(v) & 0xFFFF for v in values])
         self.z.check("ZMC_Modbus_Set4x", self._call("ZMC_Modbus_Set4x", int(start), len(values), arr),
                      f"registers {start}..{start + len(values) - 1}")
-
-
-def load(path: str | os.PathLike[str] | None = None) -> ZmotionLibrary:
-    """:func:`locate` then load (``--zmotion-lib`` value or None for ``$ZMOTION_LIB``)."""
-    return ZmotionLibrary(locate(path))

@@ -11,17 +11,21 @@ nothing after it runs:
    and refuse a program that does not fit (a limit the controller does not print is unknown and
    reported, not failed);
 3. **download** to RAM (default) or ROM, exactly as the vendor's ``ZAux_BasDown`` does
-   (:meth:`hil.zmotion.binding.Connection.bas_down`);
+   (:meth:`hil.zmotion.binding.Connection.bas_down`), from a short temporary folder under the
+   name the controller will show (at most 25 bytes, ``.bas``: :mod:`hil.zmotion.packing`);
 4. **state**: ``ZMC_GetState`` must be 1 (running); on 100 (error) the controller's messages
    say why;
 5. **banner**: the program's start banner (contract C1) arrives through ``ZMC_ReadMessage``;
    it must equal the manifest's, its ``sha256=`` being the pulse table's SHA-256. A
-   ``zmc-gait: refused: ...`` line (e.g. an EtherCAT drive missing) fails this step;
+   ``zmc-gait: refused: ...`` line (e.g. an EtherCAT drive missing) fails this step, and so
+   does one anywhere in the program's output later;
 6. **table**: TABLE is read back with ``?TABLE(i) TABLE(i+1) ...`` (15 values a command, as the
    vendor's ``ZAux_Direct_GetTable``) and compared value for value with the pulse table
    (as float32, the controller's TABLE type); the axes must not have moved since step 4;
 7. **release** (only with ``run=True`` and only after 1-6 passed): ``MODBUS_REG(F)=1``, then
-   the program must say ``zmc-gait: released`` and keep running.
+   the program must say ``zmc-gait: released`` (not before the flag was set: that line would
+   be an earlier run's) and keep running: any refusal line printed since the download, or a
+   state that is not running at the end of the settle polls, fails the upload.
 
 Nothing moves before step 7: a generated program waits for its start flag after the banner.
 The library never prints: progress goes to ``progress(ProgressEvent)``.
@@ -33,8 +37,8 @@ of 0 is re-read for ``state_timeout``; TABLE is read with ``ZMC_DirectCommand``,
 ``ZMC_Execute``, else one value a command (:class:`_TableReader`); the release is written again
 through ``ZMC_Modbus_Set4x`` if the program does not answer it; the no-motion check uses
 ``?*DPOS``, else ``?DPOS(a) ...``, else is reported as not made. **Every wait is bounded**:
-each library call (:mod:`hil.zmotion.binding`: 2 x the reply timeout + 1 s; open 20 s;
-download 120 s), the running state (``state_timeout``, 1 s), the banner (``banner_timeout``,
+each library call (:mod:`hil.zmotion.session`, in the library's own child process: load
+10 s, a call 2 x the reply timeout + 1 s; open 20 s; download 120 s), the running state (``state_timeout``, 1 s), the banner (``banner_timeout``,
 10 s), the release (``release_timeout``, 5 s); polls ``poll_interval`` (10 ms) apart.
 """
 
@@ -52,7 +56,10 @@ import numpy as np
 from codegen.banner import BANNER_PREFIX, REFUSED_PREFIX, RELEASED_LINE, Banner
 from codegen.errors import InputError, ZmcGaitError
 
-from .binding import STATE_NAMES, Connection, ZmotionError, ZmotionLibrary
+from .binding import STATE_NAMES, ZmotionError
+from .packing import controller_name, staged
+from .session import RemoteConnection as Connection
+from .session import RemoteLibrary as ZmotionLibrary
 
 #: The step names, by number (the issue's list).
 STEPS: dict[int, str] = {
@@ -106,6 +113,7 @@ class Expectation:
     flag_reg: int
     requirements: Any | None     #: codegen.controller_model.ProgramRequirements, or None
     manifest: dict[str, Any]
+    data: bytes = b""            #: the program file's bytes (what is downloaded)
 
 
 @dataclass
@@ -130,6 +138,8 @@ class ZmotionUploadResult:
     motion_check: str = "?*DPOS"
     #: Empty when the program printed its released line; else why the release still counts.
     release_note: str = ""
+    #: The file name the controller shows (at most 25 bytes, ``.bas``).
+    controller_file: str = ""
 
     def summary(self) -> str:
         """One line for the user: what was verified and whether the gait runs."""
@@ -143,20 +153,22 @@ class ZmotionUploadResult:
         unknown = (f"; limits not reported by ?*max (unknown, not checked): {', '.join(self.unknown_limits)}"
                    if self.unknown_limits else "")
         motion = (f"; no-motion check {self.motion_check}" if self.motion_check.startswith("not made") else "")
-        return (f"downloaded {name} to {'ROM' if self.rom else 'RAM'} of {self.target}: {sha}{table} "
+        shown = f" as {self.controller_file}" if self.controller_file and self.controller_file != name else ""
+        return (f"downloaded {name}{shown} to {'ROM' if self.rom else 'RAM'} of {self.target}: {sha}{table} "
                 f"({self.seconds:.2f} s); {state}{unknown}{motion}")
 
 
 # ----------------------------------------------------------------------------- step 1
-def _read_program(path: Path) -> str:
-    """The program text (a regular file of at most 4 MiB; decoded as ``hil sim`` decodes sources:
-    UTF-8 with or without BOM, else GBK as ZDevelop saves, :func:`hil.project.decode_source`)."""
+def _read_program(path: Path) -> tuple[str, bytes]:
+    """The program text and bytes (a regular file of at most 4 MiB; decoded as ``hil sim``
+    decodes sources: UTF-8 with or without BOM, else GBK as ZDevelop saves,
+    :func:`hil.project.decode_source`)."""
     from codegen.fileio import MAX_PROGRAM_BYTES, read_bytes
     from hil.project import decode_source
 
     data = read_bytes(path, "program", MAX_PROGRAM_BYTES)
     try:
-        return decode_source(data, str(path))[0]
+        return decode_source(data, str(path))[0], data
     except InputError as exc:
         raise StepFailed(1, str(exc)) from None
 
@@ -179,7 +191,7 @@ def expectation(path: Path) -> Expectation:
     from hil.link.client import check_program
     from hil.link.errors import ProgramError
 
-    text = _read_program(path)
+    text, data = _read_program(path)
     try:
         check_program(text, str(path))
     except ProgramError as exc:
@@ -212,7 +224,7 @@ def expectation(path: Path) -> Expectation:
             req = ProgramRequirements.from_dict(manifest["requirements"])
         except (KeyError, TypeError, ValueError) as exc:
             raise StepFailed(1, f"manifest requirements unreadable: {exc}") from None
-    return Expectation(path, text, table, banner, int(banner.start_reg), req, manifest)
+    return Expectation(path, text, table, banner, int(banner.start_reg), req, manifest, data)
 
 
 # ----------------------------------------------------------------------------- the pipeline
@@ -440,12 +452,11 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
                 raise StepFailed(2, f"ZMC_ReadMessage before the download: {exc}") from None
             stale = 0  # a library may have no messages to give before a program is there
 
-        s = start(3, ("ROM" if rom else "RAM") + (f" ({stale} earlier message line(s) discarded)" if stale else ""))
-        try:
-            conn.bas_down(path, rom=rom)
-        except ZmotionError as exc:
-            raise StepFailed(3, str(exc)) from None
-        done(3, s)
+        shown = controller_name(path)
+        s = start(3, ("ROM" if rom else "RAM") + f" as {shown} ({len(exp.data)} bytes)"
+                  + (f"; {stale} earlier message line(s) discarded" if stale else ""))
+        _download(conn, exp, shown, rom)
+        done(3, s, f"the controller shows it as {shown}")
 
         msgs = _Messages(conn)
         s = start(4)
@@ -477,6 +488,8 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
             raise StepFailed(6, str(exc)) from None
         if problem:
             raise StepFailed(6, problem)
+        if refusal(msgs):
+            raise StepFailed(6, f"the program refused after its banner: {refusal(msgs)}")
         if dpos0 is not None and dpos1 != dpos0:
             moved = [i for i, (a, b) in enumerate(zip(dpos0, dpos1)) if a != b]
             raise StepFailed(6, f"axes {moved} moved before the release (DPOS {dpos0} -> {dpos1}): "
@@ -489,6 +502,10 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
         release_note = ""
         if run:
             s = start(7, f"MODBUS_REG({exp.flag_reg})=1")
+            early = [m for m in msgs.lines if RELEASED_LINE in m]
+            if early:  # the program cannot have said it before the flag: an earlier run's output
+                raise StepFailed(7, f"'{RELEASED_LINE}' arrived before the start flag was set: the messages are "
+                                    "an earlier run's, not this download's (was the controller running it already?)")
             release_note = _release(conn, msgs, exp, release_timeout, poll_interval, state_timeout)
             released = True
             done(7, s, "released, running" + (f" ({release_note})" if release_note else ""))
@@ -496,12 +513,23 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
             program=str(path), target=target.describe(), rom=rom, banner=banner, limits=limits,
             unknown_limits=unknown, table_values=n_values, table_commands=n_cmds, released=released,
             seconds=time.monotonic() - t0, step_seconds=times, messages=list(msgs.lines),
-            dpos_before=dpos0 or [], release_note=release_note, motion_check=dpos_how if dpos0 is not None else f"not made: {dpos_how}")
+            dpos_before=dpos0 or [], release_note=release_note, controller_file=shown,
+            motion_check=dpos_how if dpos0 is not None else f"not made: {dpos_how}")
         ok = True
         return result, (conn if keep_open else None)
     finally:
         if not (ok and keep_open):
             conn.close()
+
+
+def _download(conn: Connection, exp: Expectation, shown: str, rom: bool) -> None:
+    """Step 3: stage the program's bytes as ``shown`` in a short temporary folder (the
+    library's rules, :mod:`hil.zmotion.packing`) and download it from there."""
+    try:
+        with staged(exp.data, shown) as basfile:
+            conn.bas_down(basfile, rom=rom)
+    except ZmotionError as exc:
+        raise StepFailed(3, str(exc)) from None
 
 
 def _program_axes(exp: Expectation) -> list[int]:
@@ -565,9 +593,11 @@ def _wait_banner(conn: Connection, msgs: _Messages, exp: Expectation, timeout: f
     zero_since: float | None = None
     try:
         while True:
-            for line in msgs.take():
-                if REFUSED_PREFIX in line:
-                    raise StepFailed(5, f"the program refused to start: {line.strip()}")
+            batch = msgs.take()
+            refused = refusal(msgs)  # every line so far: one after the banner in this batch too
+            if refused:
+                raise StepFailed(5, f"the program refused to start: {refused}")
+            for line in batch:
                 got = Banner.parse(line)
                 if got is not None:
                     return _check_banner(got, exp)
@@ -590,6 +620,14 @@ def _wait_banner(conn: Connection, msgs: _Messages, exp: Expectation, timeout: f
             time.sleep(poll)
     except ZmotionError as exc:
         raise StepFailed(5, str(exc)) from None
+
+
+def refusal(msgs: "_Messages") -> str | None:
+    """The first ``zmc-gait: refused`` line the program printed since the download, or None."""
+    for m in msgs.lines:
+        if REFUSED_PREFIX in m:
+            return m.strip()
+    return None
 
 
 def _check_banner(got: Banner, exp: Expectation) -> Banner:
@@ -734,9 +772,9 @@ def _release(conn: Connection, msgs: _Messages, exp: Expectation, timeout: float
                 # the online assignment was taken but not acted on: the same register over Modbus
                 rewritten = True
                 conn.set4x(int(exp.flag_reg), [1])
-            for line in msgs.poll():
-                if REFUSED_PREFIX in line:
-                    raise StepFailed(7, f"the program refused: {line.strip()}")
+            msgs.poll()
+            if refusal(msgs):
+                raise StepFailed(7, f"the program refused: {refusal(msgs)}")
             st = conn.state()
             if st == 100:
                 msgs.poll()
@@ -747,8 +785,8 @@ def _release(conn: Connection, msgs: _Messages, exp: Expectation, timeout: float
                 settle = 0
             if settle >= 0:
                 settle += 1
-                if settle > SETTLE_POLLS or st == 0:  # still running (or finished without error)
-                    return ""
+                if settle > SETTLE_POLLS:
+                    return _still_running(conn, msgs, st, settle_s, poll)
             elif st != 1:
                 now = time.monotonic()
                 zero_since = now if zero_since is None else zero_since
@@ -767,6 +805,22 @@ def _release(conn: Connection, msgs: _Messages, exp: Expectation, timeout: float
             time.sleep(poll)
     except ZmotionError as exc:
         raise StepFailed(7, str(exc)) from None
+
+
+def _still_running(conn: Connection, msgs: "_Messages", st: int, settle_s: float, poll: float) -> str:
+    """The end of step 7: the program must run (a 0 is read again for ``settle_s``) and must not
+    have refused; "" when it does, else :class:`StepFailed`."""
+    settle = time.monotonic() + settle_s
+    while st == 0 and time.monotonic() < settle:
+        time.sleep(poll)
+        st = conn.state()
+    msgs.poll()
+    if refusal(msgs):
+        raise StepFailed(7, f"the program refused: {refusal(msgs)}")
+    if st != 1:
+        raise StepFailed(7, f"the program is not running after its release: controller state {st} "
+                            f"({STATE_NAMES.get(st, 'unknown')})")
+    return ""
 
 
 def set_flag(conn: Connection, reg: int) -> None:

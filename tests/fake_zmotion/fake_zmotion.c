@@ -13,6 +13,13 @@
  * Reply   : i32 result code, u32 payload length, payload bytes.
  * All integers big-endian.
  *
+ * It follows the real library's rules as measured on the two public Linux builds: the file
+ * name ZMC_MakeOneFileZpj takes is at most 25 bytes and ends .bas/.plc (20013 "File name too
+ * long." / 20011 "file error." otherwise), a folder of 1000 bytes or more aborts (SIGABRT),
+ * basdir comes back as the folder with a trailing '/', codes outside the library's table have
+ * no description (NULL: 20003 reply timeout, 20009 invalid handle, ...), and ZMC_LinuxLibInit
+ * prints a line on standard output, as the 192k build prints "DebugSwitch to 2!".
+ *
  * It is NOT the vendor library and speaks none of the vendor's protocol. Built by the tests:
  *     cc -shared -fPIC -o libzmotion.so fake_zmotion.c
  */
@@ -25,6 +32,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/socket.h>
 #include <sys/time.h>
 #include <unistd.h>
@@ -40,9 +48,13 @@ typedef void *ZMC_HANDLE;
 #define FAKE_ERR_NOT_INIT 20001   /* ZMC_LinuxLibInit not called */
 #define FAKE_ERR_CMD_TOO_LONG 20002
 #define FAKE_ERR_OPEN 20004       /* cannot connect */
-#define FAKE_ERR_FILE 20006       /* .bas file cannot be read */
+#define FAKE_ERR_REPLY_TIMEOUT 20003 /* the real code: command or reply timed out (no text) */
+#define FAKE_ERR_FILE 20011       /* the real code: "file error." (cannot read, wrong ending) */
+#define FAKE_ERR_NAME 20013       /* the real code: "File name too long." (over 25 bytes) */
 #define FAKE_ERR_ZPJ 20007        /* zpj buffer not made by ZMC_MakeOneFileZpj */
-#define FAKE_ERR_HANDLE 20008     /* NULL or closed handle */
+#define FAKE_ERR_HANDLE 20009     /* the real code: invalid handle (no text) */
+#define FAKE_MAX_NAME 25
+#define FAKE_MAX_FOLDER 1000
 #define FAKE_ERR_NOACK 30000
 #define FAKE_ERR_ACK 30001
 #define FAKE_ERR_PARAM 30002
@@ -65,9 +77,9 @@ static const struct { int32 code; const char *text; } g_errtext[] = {
     {FAKE_ERR_NOT_INIT, "library not initialised: call ZMC_LinuxLibInit first (fake)"},
     {FAKE_ERR_CMD_TOO_LONG, "command longer than 1000 characters"},
     {FAKE_ERR_OPEN, "cannot connect to the controller (fake: no simulator at ZMOTION_FAKE_ADDR)"},
-    {FAKE_ERR_FILE, "cannot read the .bas file"},
+    {FAKE_ERR_FILE, "file error."},
+    {FAKE_ERR_NAME, "File name too long."},
     {FAKE_ERR_ZPJ, "zpj buffer was not made by ZMC_MakeOneFileZpj"},
-    {FAKE_ERR_HANDLE, "invalid or closed handle"},
     {FAKE_ERR_NOACK, "no ack from the controller"},
     {FAKE_ERR_ACK, "ack error"},
     {FAKE_ERR_PARAM, "bad parameter"},
@@ -80,17 +92,17 @@ static const struct { int32 code; const char *text; } g_errtext[] = {
 
 const char *ZMC_GetErrcodeDescription(int32 code)
 {
-    static char unknown[64];
     for (size_t i = 0; i < sizeof(g_errtext) / sizeof(g_errtext[0]); i++)
         if (g_errtext[i].code == code)
             return g_errtext[i].text;
-    snprintf(unknown, sizeof unknown, "unknown error %d", code);
-    return unknown;
+    return NULL; /* as the real library: no text outside its table */
 }
 
 bool ZMC_LinuxLibInit(void) /* bool in the vendor header */
 {
     g_inited = 1;
+    printf("fake-zmotion: DebugSwitch to 2!\n"); /* stdout noise, as the 192k build */
+    fflush(stdout);
     return true;
 }
 
@@ -162,7 +174,7 @@ static int32 call(struct fake_handle *h, int nf, const void *const *f, const uin
         return FAKE_ERR_NOACK;
     unsigned char hdr[8];
     if (read_all(h->fd, hdr, 8))
-        return FAKE_ERR_NOACK;
+        return FAKE_ERR_REPLY_TIMEOUT;
     int32 code = (int32)get_u32(hdr);
     uint32 n = get_u32(hdr + 4);
     uint32 keep = n < cap ? n : cap;
@@ -384,6 +396,15 @@ int32 ZMC_MakeOneFileZpj(void *pZpjBuff, char *pBasDir, const char *pBasfilename
 {
     if (!pZpjBuff || !pBasDir || !pBasfilename)
         return FAKE_ERR_PARAM;
+    const char *slash0 = strrchr(pBasfilename, '/');
+    const char *fname = slash0 ? slash0 + 1 : pBasfilename;
+    size_t flen = strlen(fname);
+    if (slash0 && (size_t)(slash0 - pBasfilename) >= FAKE_MAX_FOLDER)
+        abort(); /* the real builds overflow a buffer here */
+    if (flen > FAKE_MAX_NAME)
+        return FAKE_ERR_NAME;
+    if (flen < 4 || (strcasecmp(fname + flen - 4, ".bas") && strcasecmp(fname + flen - 4, ".plc")))
+        return FAKE_ERR_FILE;
     FILE *fp = fopen(pBasfilename, "rb");
     if (!fp)
         return FAKE_ERR_FILE;

@@ -51,8 +51,26 @@
  *                  ignore: it answers 0 and does nothing (only ZMC_Modbus_Set4x sets a register)
  *   ALT_DPOS       star: ?*DPOS is an unknown name (2033), ?DPOS(n) works; none: both unknown
  *   ALT_LOG        file to append one line per call to (name and key arguments)
+ *   ALT_STATE      ... | liar (1 whenever a program was downloaded, whatever it did)
+ *   ALT_MSG_STALE  ... | after: the download leaves this program's own banner (right hash) from
+ *                  an earlier run in the buffer, ahead of what the program prints now
+ *
+ * Hostile variants (what a broken or hostile library may do; zmc-gait must contain them):
+ *   ALT_CTOR       block: the library's constructor sleeps ALT_BLOCK_S seconds (at dlopen)
+ *   ALT_CRASH      execute: ZMC_Execute dies with SIGSEGV; download: the download does
+ *   ALT_EXIT       download: the download call calls exit(0)
+ *   ALT_NOISE      1: every call prints a line on standard output (as the 192k build does
+ *                  once, "DebugSwitch to 2!", at ZMC_LinuxLibInit)
+ *   ALT_ERRLINE    bytes: the description of every error is a line this long
+ *
+ * The real library's rules (measured on the public Linux builds; both fakes follow them):
+ * ZMC_MakeOneFileZpj takes a file name of at most 25 bytes ending .bas/.plc (any case):
+ * 20013 "File name too long." / 20011 "file error." otherwise; a folder of 1000 bytes or more
+ * aborts (SIGABRT, a buffer overflow in the real builds); ZMC_GetErrcodeDescription returns
+ * NULL for codes outside its table (20003, 20009, 20030, ...).
  */
 #include <ctype.h>
+#include <signal.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -77,6 +95,10 @@ typedef uint8_t uint8;
 #define ERR_NOT_ONLINE 2082
 #define ERR_NO_FILE 20008
 #define ERR_HANDLE 20010
+#define ERR_FILE 20011          /* the real table: "file error." */
+#define ERR_NAME_TOO_LONG 20013 /* the real table: "File name too long." */
+#define MAX_NAME 25             /* bytes of a file name ZMC_MakeOneFileZpj takes */
+#define MAX_FOLDER 1000         /* a folder this long aborts the real builds */
 
 #define TABLE_N 320000
 #define REGS_N 10000
@@ -116,6 +138,7 @@ static int enveq(const char *name, const char *value) { return strcmp(env(name, 
 
 /* one line per call: the call's name and one text argument */
 static void logf_(const char *name, const char *arg) {
+    if (getenv("ALT_NOISE") && *getenv("ALT_NOISE")) { printf("alt-zmotion: %s\n", name); fflush(stdout); }
     const char *path = getenv("ALT_LOG");
     if (!path || !*path) return;
     FILE *f = fopen(path, "a");
@@ -150,6 +173,19 @@ static void maybe_block(const char *what) {
 
 /* ---------------------------------------------------------------- library */
 
+__attribute__((constructor)) static void alt_constructor(void) {
+    const char *v = getenv("ALT_CTOR");
+    if (v && strcmp(v, "block") == 0) {
+        const char *s = getenv("ALT_BLOCK_S");
+        sleep_ms((s && *s ? strtol(s, NULL, 10) : 30) * 1000L);
+    }
+}
+
+static void maybe_die(const char *what) {
+    if (enveq("ALT_CRASH", what)) raise(SIGSEGV);
+    if (enveq("ALT_EXIT", what)) exit(0);
+}
+
 bool ZMC_LinuxLibInit(void) {
     logf_("ZMC_LinuxLibInit", "");
     return true;
@@ -157,6 +193,16 @@ bool ZMC_LinuxLibInit(void) {
 
 const char *ZMC_GetErrcodeDescription(int32 code) {
     if (enveq("ALT_NODESC", "1")) return NULL;
+    long longline = envl("ALT_ERRLINE", 0);
+    if (longline > 0) {
+        static char *line;
+        free(line);
+        line = malloc((size_t)longline + 1);
+        if (!line) return NULL;
+        memset(line, 'E', (size_t)longline);
+        line[longline] = 0;
+        return line;
+    }
     switch (code) {
     case ERR_OK: return "success";
     case ERR_NOACK: return "no ack from the controller";
@@ -167,7 +213,9 @@ const char *ZMC_GetErrcodeDescription(int32 code) {
     case ERR_NOT_ONLINE: return "command not allowed online";
     case ERR_NO_FILE: return "file not found";
     case ERR_HANDLE: return "invalid handle";
-    default: return "unknown error";
+    case ERR_FILE: return "file error.";
+    case ERR_NAME_TOO_LONG: return "File name too long.";
+    default: return NULL; /* as the real library: codes outside its table have no text */
     }
 }
 
@@ -259,7 +307,11 @@ int32 ZMC_MakeOneFileZpj(void *zpjbuf, char *basdir, const char *basfile) {
     const char *slash = strrchr(basfile, '/');
     const char *name = slash ? slash + 1 : basfile;
     size_t dirlen = slash ? (size_t)(slash - basfile) : 0;
-    if (dirlen >= 4095) return ERR_PARAM;
+    if (dirlen >= MAX_FOLDER) abort();
+    size_t nlen = strlen(name);
+    if (nlen > MAX_NAME) return ERR_NAME_TOO_LONG;
+    if (nlen < 4 || (strcasecmp(name + nlen - 4, ".bas") != 0 && strcasecmp(name + nlen - 4, ".plc") != 0))
+        return ERR_FILE;
     if (enveq("ALT_BASDIR", "caller")) {
         if (!basdir[0]) return ERR_PARAM; /* this library expects the caller to fill it */
     } else if (dirlen) { memcpy(basdir, basfile, dirlen); basdir[dirlen] = 0; }
@@ -339,6 +391,7 @@ static int32 load_program(ZMC_HANDLE h, void *zpj, const char *basdir, int rom) 
     if (!zpj || !basdir) return ERR_PARAM;
     long err = envl("ALT_DOWN_ERR", 0);
     if (err) return (int32)err;
+    maybe_die("download");
     char path[4096];
     if (!zpj_basfile((const char *)zpj, basdir, path, sizeof path)) return ERR_NO_FILE;
     FILE *f = fopen(path, "rb");
@@ -380,6 +433,7 @@ static int32 load_program(ZMC_HANDLE h, void *zpj, const char *basdir, int rom) 
             msg_push(c, "SERVO_PERIOD=1000");
             msg_push(c, "WARN: file \"trot.bas\" line 3: zmc-gait banner is printed later");
         }
+        if (enveq("ALT_MSG_STALE", "after") && c->banner[0]) msg_push(c, c->banner); /* an earlier run's */
         if (enveq("ALT_REFUSE", "1")) {
             msg_push(c, "zmc-gait: refused: EtherCAT found 1 nodes, robot file needs 2");
             c->running = 0;
@@ -411,6 +465,7 @@ int32 ZMC_GetState(ZMC_HANDLE h, uint8 *state) {
     if (!state) return ERR_PARAM;
     maybe_block("state");
     if (!c->loaded || enveq("ALT_STATE", "stuck0")) { *state = 0; return ERR_OK; }
+    if (enveq("ALT_STATE", "liar")) { *state = 1; return ERR_OK; }
     if (c->state_zero_left > 0 && c->running == 1) { c->state_zero_left--; *state = 0; return ERR_OK; }
     if (enveq("ALT_STATE", "error") && c->banner_printed) { *state = 100; return ERR_OK; }
     static unsigned flick;
@@ -634,6 +689,7 @@ static int32 command(ZMC_HANDLE h, const char *cmd, char *resp, uint32 resplen, 
 
 int32 ZMC_Execute(ZMC_HANDLE h, const char *cmd, uint32 ms_wait, char *resp, uint32 resplen) {
     (void)ms_wait;
+    maybe_die("execute");
     return command(h, cmd, resp, resplen, "ZMC_Execute");
 }
 

@@ -1,0 +1,49 @@
+"""The framing between zmc-gait and the library's child process (:mod:`hil.zmotion.session`,
+:mod:`hil.zmotion.worker`): each message is a 4-byte big-endian length, then that many bytes
+of UTF-8 JSON (an object). Ours alone; both ends are zmc-gait's code.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from typing import Any, BinaryIO
+
+#: Largest message either side accepts, bytes (a reply text is at most 2 KiB; a list of calls
+#: a few hundred bytes): a larger length is a broken or hostile peer, not a message.
+MAX_FRAME_BYTES = 1 << 20
+
+
+class FrameError(Exception):
+    """The other end closed the pipe, or sent something that is not a frame."""
+
+
+def write_frame(out: BinaryIO, obj: dict[str, Any]) -> None:
+    """Send ``obj`` as one frame (flushed)."""
+    data = json.dumps(obj, separators=(",", ":"), ensure_ascii=True).encode("ascii")
+    out.write(struct.pack(">I", len(data)) + data)
+    out.flush()
+
+
+def _read_exact(inp: BinaryIO, n: int) -> bytes:
+    buf = bytearray()
+    while len(buf) < n:
+        chunk = inp.read(n - len(buf))
+        if not chunk:
+            raise FrameError("end of pipe" if not buf else "pipe closed inside a frame")
+        buf += chunk
+    return bytes(buf)
+
+
+def read_frame(inp: BinaryIO) -> dict[str, Any]:
+    """The next frame's object; :class:`FrameError` at the end of the pipe or on garbage."""
+    (n,) = struct.unpack(">I", _read_exact(inp, 4))
+    if n > MAX_FRAME_BYTES:
+        raise FrameError(f"a frame of {n} bytes (at most {MAX_FRAME_BYTES})")
+    try:
+        obj = json.loads(_read_exact(inp, n).decode("ascii"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise FrameError(f"not a frame: {exc}") from None
+    if not isinstance(obj, dict):
+        raise FrameError("not a frame: not an object")
+    return obj
