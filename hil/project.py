@@ -133,6 +133,19 @@ def _read_source(path: Path, name: str) -> SourceFile:
 _KEY = re.compile(r"(File|FileType|AutoRun)(\d+)$", re.I)
 
 
+def _inside_folder(zpj: Path, idx: int, name: str) -> Path:
+    """The path of project entry ``File<idx>=name``; refused when it points outside the project's folder
+    (an absolute path, a drive, ``..`` climbing out, or a link leading out), as ZDevelop keeps a project's
+    files in its folder."""
+    parts = re.split(r"[\\/]", name)
+    folder = zpj.parent.resolve()
+    target = (folder / Path(*parts)).resolve()
+    if re.match(r"[A-Za-z]:", name) or name.startswith(("/", "\\")) or not target.is_relative_to(folder):
+        raise InputError(zpj, f"File{idx}={show_value(name)}: the file is outside the project's folder "
+                              f"(list files of the project's folder or below it)", "project")
+    return zpj.parent / Path(*parts)
+
+
 def read_zpj(path: str | Path) -> Project:
     """Read a ``.zpj`` project and the Basic files it lists.
 
@@ -184,8 +197,7 @@ def read_zpj(path: str | Path) -> Project:
             continue
         if len(files) >= MAX_PROJECT_FILES:
             raise InputError(path, f"more than {MAX_PROJECT_FILES} Basic files", "project")
-        rel = Path(*re.split(r"[\\/]", name))
-        sf = _read_source(path.parent / rel, name)
+        sf = _read_source(_inside_folder(path, idx, name), name)
         total += len(sf.text)
         if total > MAX_PROJECT_BYTES:
             raise InputError(path, f"its Basic files are more than {MAX_PROJECT_BYTES} characters together", "project")

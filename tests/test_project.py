@@ -269,3 +269,47 @@ def test_the_generated_trot_refuses_when_a_drive_is_missing(tmp_path):
     assert len(refused) == 1 and "1" in refused[0] and "2" in refused[0]
     assert not any(ln.startswith("zmc-gait banner") for ln in c.console)  # refused before its banner
     assert (tr.dpos == tr.dpos[0]).all()  # no motion at all
+
+
+def test_a_project_whose_only_file_has_autorun_minus_one_starts_nothing(tmp_path):
+    """AutoRun1=-1 on the only Basic file: the warning says nothing starts, and nothing does."""
+    (tmp_path / "only.bas").write_text('?"ran"\nMOVE(10) AXIS(0)\n')
+    (tmp_path / "p.zpj").write_text("[FileList]\nFile0=only.bas\nFileType0=1\nAutoRun0=-1\n")
+    proj = load_project([tmp_path / "p.zpj"])
+    assert proj.autorun == ()
+    assert any("nothing starts at power-up" in w for w in proj.warnings)
+    c = SimulatedController()
+    load_into(c, proj)
+    c.run(0.5)
+    assert c.console == [] and not c.running and c.dpos(0) == 0.0
+
+
+@pytest.mark.parametrize("entry", ["../outside.bas", "..\\\\outside.bas", "sub/../../outside.bas", "/etc/outside.bas",
+                                   "C:\\\\zmotion\\\\outside.bas", "\\\\\\\\server\\\\share\\\\outside.bas"])
+def test_a_project_entry_outside_the_project_folder_is_refused(tmp_path, entry):
+    """Issue 18 item 6: a .zpj entry may not point outside the project's folder."""
+    d = tmp_path / "proj"
+    d.mkdir()
+    (tmp_path / "outside.bas").write_text("?1\n")
+    (d / "p.zpj").write_text(f"[FileList]\nFile0={entry}\nFileType0=1\nAutoRun0=0\n")
+    with pytest.raises(InputError) as ei:
+        load_project([d / "p.zpj"])
+    assert "File0=" in str(ei.value) and "outside the project's folder" in str(ei.value)
+
+
+def test_a_link_inside_the_folder_that_leads_out_is_refused(tmp_path):
+    d = tmp_path / "proj"
+    d.mkdir()
+    (tmp_path / "outside.bas").write_text("?1\n")
+    os.symlink(tmp_path / "outside.bas", d / "inner.bas")
+    (d / "p.zpj").write_text("[FileList]\nFile0=inner.bas\nFileType0=1\nAutoRun0=0\n")
+    with pytest.raises(InputError) as ei:
+        load_project([d / "p.zpj"])
+    assert "outside the project's folder" in str(ei.value)
+
+
+def test_a_project_file_in_a_subfolder_is_read(tmp_path):
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "m.bas").write_text('?"sub"\n')
+    (tmp_path / "p.zpj").write_text("[FileList]\nFile0=lib\\m.bas\nFileType0=1\nAutoRun0=0\n")
+    assert [f.name for f in load_project([tmp_path / "p.zpj"]).files] == ["lib\\m.bas"]

@@ -167,7 +167,7 @@ def test_move_pt_needs_ticks_and_a_value():
 
 
 def test_op_needs_two_arguments():
-    assert "OP takes 2 arguments, got 1" in error_of("OP(1)\n").message
+    assert error_of("OP(1)\n").message.startswith("OP takes 2")  # OP(n, v) or OP(first, last, v[, mask])
 
 
 def test_function_argument_count():

@@ -320,9 +320,10 @@ def test_hex_and_chr_print_the_text_of_a_number(tmp_path):
     assert c.console == ["回零失败\t状态字0X\t637\tFFFFFFFF", "OK"]
 
 
-def test_hex_outside_print_is_refused_with_its_location(tmp_path):
+def test_hex_text_assigned_to_a_number_is_refused_with_its_location(tmp_path):
+    """HEX is a text value (manual p.119); a variable holds numbers only."""
     e = refusal(tmp_path, "dh = 0\ndh = HEX(255)\n")
-    assert (e.line, e.col) == (2, 6) and "HEX" in e.message
+    assert (e.line, e.col) == (2, 6) and "text (a string) is not a number here" in e.message
 
 
 # --- text in arrays ------------------------------------------------------------------------------

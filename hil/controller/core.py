@@ -98,16 +98,18 @@ class SimulatedController(SchedulerMixin, StreamMixin, PeriodicMixin, MotionMixi
         Raises:
             BasicError: located syntax or semantic error; the previous program stays loaded.
         """
-        self._load_program(compile_source(source, filename), ())
+        self._load_program(compile_source(source, filename), None)
 
-    def load_project(self, files: list[tuple[str, str]], autorun: tuple[tuple[str, int], ...] = ()) -> None:
+    def load_project(self, files: list[tuple[str, str]],
+                     autorun: tuple[tuple[str, int], ...] | None = None) -> None:
         """Compile the files of a multi-file program (:func:`hil.zbasic.compile_project`) and reset.
-        ``autorun``: ``(file, task)`` pairs started by :meth:`start` (default: the first file as task 0)."""
+        ``autorun``: ``(file, task)`` pairs started by :meth:`start` (None: the first file as task 0;
+        empty: nothing starts, as a project whose every AutoRun is -1)."""
         from hil.zbasic import compile_project
 
-        self._load_program(compile_project(list(files)), tuple(autorun))
+        self._load_program(compile_project(list(files)), None if autorun is None else tuple(autorun))
 
-    def _load_program(self, prog: Any, autorun: tuple[tuple[str, int], ...]) -> None:
+    def _load_program(self, prog: Any, autorun: tuple[tuple[str, int], ...] | None) -> None:
         self._program = prog
         self._autorun = autorun
         self._reset()
@@ -120,7 +122,7 @@ class SimulatedController(SchedulerMixin, StreamMixin, PeriodicMixin, MotionMixi
 
     def start(self) -> None:
         """Start task 0 (the main program) from the current state."""
-        if self._autorun:
+        if self._autorun is not None:
             for fname, n in self._autorun:
                 try:
                     self._start_file(fname, n)

@@ -30,6 +30,7 @@ __all__ = ["DEVICE_BUILDERS", "DEVICE_OPS", "DevicesMixin", "VirtualPort"]
 
 _SERVO = N.SID["SERVO_PERIOD"]
 _TICKS = N.SID["TICKS"]
+_TIME = N.SID["TIME"]
 _WDOG = N.SID["WDOG"]
 _ATYPE = N.PID["ATYPE"]
 _SPEED = N.PID["SPEED"]
@@ -133,6 +134,8 @@ class DevicesMixin:
             if sid == _TICKS:
                 v, k = self._ticks_at
                 return v - (self.tick - k)
+            if sid == _TIME:  # the simulated clock: 00:00:00 at power-up (language half, issue 17)
+                return float(int(self.tick * self.servo_period + 1e-9) % 86400)
             return sysv[sid]
 
         def _fn(name: str, *args: float) -> float:

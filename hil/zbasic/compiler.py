@@ -31,7 +31,7 @@ from lark import Token, Tree
 
 from . import names as N
 from .errors import BasicError
-from .parser import normalize_source, parse_tree
+from .parser import join_continued_lines, normalize_source, parse_tree
 
 MAX_ARRAY = 1_000_000
 #: largest program source accepted, characters (bounded input; the ZGL/1 upload limit is 4 MiB)
@@ -55,6 +55,8 @@ class Expr:
     tab: tuple[str, float] | None = field(default=None, compare=False, repr=False)
     #: for ``x + c`` / ``c + x`` / ``x - c`` (``c`` an integral constant): ``(x source, +-c)``, else None
     lin: tuple[str, float] | None = field(default=None, compare=False, repr=False)
+    #: True for a text value (``src`` evaluates to ``bytes``: hil.zbasic.runtime_text), False for a number
+    text: bool = field(default=False, compare=False)
 
 
 @dataclass
@@ -134,6 +136,15 @@ _FAST_SET = re.compile(
 _SPLIT = re.compile(r"[ \t]*,[ \t]*")
 FAST_MARK = "__TABLEFILL__"
 
+#: functions of text (min, max arguments; 0/0: a name without parentheses), see _Compiler.text_function
+_TEXT_FUNCTIONS = {"TIME$": (0, 0), "TOSTR": (1, 3), "CHR": (1, 1), "HEX": (1, 1), "VAL": (1, 1)}
+
+#: comparisons of two text values (bytes compare as the controller's STRCOMP does: byte by byte)
+_TEXT_COMPARE = {"=": "==", "<>": "!=", "<": "<", ">": ">", "<=": "<=", ">=": ">="}
+_TEXT_NOT_NUMBER = ("text (a string) is not a number here: text may be printed (PRINT, TRACE), joined with +, "
+                    "compared with text or converted with VAL(text); a string in quotes may be assigned to an "
+                    "array or name a file of RUN/STOP")
+
 
 def _fast_table_lines(src: str) -> tuple[str, dict[int, tuple[str, list[float]]]]:
     """Pre-parse bulk data lines ``TABLE(i, v, ...)`` / ``TABLE(i) = v`` with numeric literals.
@@ -198,6 +209,7 @@ class _Shared:
         self.files: list[str] = []  # file names of the project (RUN/STOP targets)
         self.warnings: list[str] = []
         self.hidden = 0  # counter of hidden state slots (SCAN_EVENT)
+        self.elements = sum(n for _s, n in self.arrays.values())  # controller: array memory claimed
 
     def slot(self) -> int:
         self.n += 1
@@ -279,6 +291,14 @@ class _Compiler:
                 return
             arrays[name] = (self.S.slot(), size)
 
+    def claim_elements(self, tok: Token, name: str, size: int) -> None:
+        """controller: count an array against the controller's array memory (:data:`names.ARRAY_SPACE`)."""
+        total = self.S.elements + size
+        if total > N.ARRAY_SPACE:
+            raise self.err(tok, f"array {name}({size}) does not fit: the program's arrays would hold {total} "
+                                f"elements, the controller has room for {N.ARRAY_SPACE} (assumed)")
+        self.S.elements = total
+
     def hidden_array(self, size: int) -> int:
         """A hidden project-level array (state of SCAN_EVENT places); returns its slot."""
         if self.online:
@@ -304,6 +324,7 @@ class _Compiler:
         if size is None:
             unit.locals[name] = unit.new_slot()
         else:
+            self.claim_elements(tok, name, size)
             unit.local_arrays[name] = (unit.new_slot(), size)
 
     def const_size(self, node: Any) -> int:
@@ -464,6 +485,32 @@ class _Compiler:
         return Expr(fmt_const(v), 0, v)
 
     def _expr(self, node: Any) -> Expr:
+        """A numeric expression (a text value here is refused with its location)."""
+        e = self._value(node)
+        if e.text:
+            raise self.err(node, _TEXT_NOT_NUMBER)
+        return e
+
+    def _operand(self, node: Any) -> Expr:
+        """An operand of ``+`` or a comparison: a number or a text value; an array named without an index
+        is the text it holds (``"id: " + buf``)."""
+        if isinstance(node, Tree) and node.data == "ref" and node.children[1] is None and node.children[-1] is None:
+            arr = self.lookup_array(str(node.children[0]).upper())
+            if arr is not None:
+                return Expr(f"_tb({arr[0]}[{arr[1]}])", 0, text=True)
+        return self._value(node)
+
+    def _text_binop(self, o: str, ea: Expr, eb: Expr, node: Any) -> Expr:
+        """``+`` with text on one side (the number is written as PRINT writes it), or a text comparison."""
+        dep = max(ea.dep, eb.dep)
+        if o == "+":
+            return Expr(f"_cat({ea.src}, {eb.src})", dep, text=True)
+        if not (ea.text and eb.text):
+            raise self.err(node, "text compares only with text (convert a number with TOSTR, text with VAL)")
+        return Expr(f"(-1.0 if {ea.src} {_TEXT_COMPARE[o]} {eb.src} else 0.0)", dep)
+
+    def _value(self, node: Any) -> Expr:
+        """A numeric or text expression (see :attr:`Expr.text`)."""
         if isinstance(node, Token):
             raise self.err(node, f"unexpected {node!s}")  # pragma: no cover
         kind = node.data
@@ -496,7 +543,6 @@ class _Compiler:
             return Expr("t.ret", 1)
         if kind == "binop":
             a, op, b = node.children
-            ea, eb = self._expr(a), self._expr(b)
             o = str(op).upper()
             if o in ("+", "-", "*", "/"):
                 src = f"({ea.src} {o} {eb.src})"
@@ -655,14 +701,14 @@ class _Compiler:
             if not (lo <= len(args) <= hi):
                 want = str(lo) if lo == hi else f"{lo} to {hi}"
                 raise self.err(ref, f"{name} takes {want} argument{'s' if hi != 1 else ''}, got {len(args)}")
-            es = [self._expr(a) for a in args]
+            es = [a if isinstance(a, Expr) else self._expr(a) for a in args]
             src = f"{helper}({', '.join(e.src for e in es)})"
             if name == "TABLE":  # hot path: inline the bounds-checked read (_TM = memoryview(table))
                 src = f"(_TM[_i] if 0 <= (_i := int({es[0].src})) < _TN else _tabx(_i))"
                 return Expr(src, es[0].dep, tab=self.table_index(es[0]))
-            elif name == "IN":
+            elif name == "IN" and len(es) == 1:  # controller: IN(), IN(a, b) call _in
                 src = f"((1.0 if _INP[_i] else 0.0) if 0 <= (_i := int({es[0].src})) < _NIN else _inx(_i))"
-            dep = max(e.dep for e in es)
+            dep = max((e.dep for e in es), default=0)  # controller: IN() has no argument
             if name in N.FUNCTIONS and all(e.const is not None for e in es):
                 return self.fold(src, Expr("", 0, 0.0), Expr("", 0, 0.0), ref)
             return Expr(src, dep)
@@ -693,6 +739,61 @@ class _Compiler:
         if not self.in_pass2:
             raise self.err(ref, f"SUB {name} cannot be called here (only in statements of a program)")
         if self.no_calls:
+    def memory_arg(self, node: Any, what: str) -> Expr:
+        """controller: an argument naming memory, TABLE or an array without an index (``_fn`` gets the
+        string ``'TABLE'`` or the array's list)."""
+        if isinstance(node, Tree) and node.data == "ref":
+            tok, parens, args, ax = self.args_of(node)
+            nm = str(tok).upper()
+            arr = self.lookup_array(nm)
+            if not parens and ax is None and (nm == "TABLE" or arr is not None):
+                return Expr("'TABLE'" if arr is None else f"{arr[0]}[{arr[1]}]", 1)
+        raise self.err(node, f"{what}: the first argument is TABLE or an array, without an index")
+
+    def scope_args(self, args: list[Any]) -> list[Expr]:
+        """controller: SCOPE(ON|OFF[, interval, first, last, channel, ...]): the settings, then a
+        (pid, axis) pair per channel; a channel is an axis parameter of an axis (hil.controller.scope)."""
+        es = [self.expr(a) for a in args[:4]]
+        for a in args[4:]:
+            name = ""
+            if isinstance(a, Tree) and a.data == "ref":
+                tok, parens, aargs, ax = self.args_of(a)
+                name = str(tok).upper()
+            if name not in N.AXIS_PARAMS:
+                raise self.err(a, "a SCOPE channel is an axis parameter of an axis, e.g. DPOS(0); other "
+                                  "sources are not modelled")
+            pid = float(N.AXIS_PARAMS[name].pid)
+            es += [Expr(fmt_const(pid), 0, pid), self.axis_src(ax, aargs, name, a)]
+        return es
+
+    def putchar_item(self, node: Any) -> Expr:
+        """controller: a PUTCHAR value (one byte) or an array without an index (its text) [manual p.159]."""
+        if isinstance(node, Tree) and node.data == "ref":
+            tok, parens, args, ax = self.args_of(node)
+            arr = self.lookup_array(str(tok).upper())
+            if arr is not None and not parens and ax is None:
+                return Expr(f"{arr[0]}[{arr[1]}]", 0)
+        return self.expr(node)
+
+    def text_function(self, ref: Tree, name: str, parens: bool, args: list[Any]) -> Expr:
+        """``TIME$``, ``TOSTR(v, [N], [DOT])``, ``CHR(v)``, ``HEX(v)`` (text values) and ``VAL(text)``
+        (manual p.118-119, p.175)."""
+        lo, hi = _TEXT_FUNCTIONS[name]
+        if (hi == 0) == parens or not lo <= len(args) <= hi:
+            want = {0: f"{name} takes no arguments", 1: f"{name} takes one argument: {name}(v)",
+                    3: f"{name} takes 1 to 3 arguments: {name}(v, [width], [decimals])"}[hi]
+            raise self.err(ref, want)
+        if name == "TIME$":
+            return Expr(f"_hms(_sys({N.SID['TIME']}))", 1, text=True)
+        if name == "VAL":
+            t = self._operand(args[0])
+            if not t.text:
+                raise self.err(args[0], "VAL takes text: a string, an array holding text, or a text expression")
+            return Expr(f"_val({t.src})", t.dep)
+        es = [self._expr(a) for a in args]
+        helper = {"TOSTR": "_tostr", "CHR": "_chr", "HEX": "_hex"}[name]
+        return Expr(f"{helper}({', '.join(e.src for e in es)})", max(e.dep for e in es), text=True)
+
             raise self.err(ref, f"SUB {name} cannot be called inside {self.no_calls} (it is evaluated "
                                 f"again at every servo tick); call it before and test a variable")
         sub = self.subs_decl[name]
@@ -931,7 +1032,7 @@ class _Compiler:
 
     def st_gosub(self, st: Tree) -> None:
         idx = self.emit(st, "gosub", None)
-        self.gotos.append((self.unit, idx, st.children[1]))
+        self.gotos.append((self.unit, idx, name_tok))
 
     def st_end_(self, st: Tree) -> None:
         self.emit(st, "end")
@@ -1029,7 +1130,8 @@ class _Compiler:
                         raise self.err(x, f"{str(fn_tok).upper()} takes one argument: {str(fn_tok).upper()}(v)")
                     items.append((str(fn_tok).lower(), self.expr(fargs[0])))
                 else:
-                    items.append(("e", self.expr(x)))
+                    e = self._operand_value(x)
+                    items.append(("text" if e.text else "e", e))
         return items
 
     def st_print(self, st: Tree) -> None:
@@ -1051,6 +1153,12 @@ class _Compiler:
 
     def st_get_assign(self, st: Tree) -> None:
         """``n = GET #ch, array, count``: reads up to ``count`` waiting bytes into ``array(0..)`` without
+    def _operand_value(self, node: Any) -> Expr:
+        try:
+            return self._value(node)
+        except RecursionError:
+            raise self.err(node, "expression nested too deeply") from None
+
         waiting; ``n`` is the number read (0 when none is there)."""
         ref, _eq, kw, _hash, ech, aref, ecount = st.children
         if str(kw).upper() != "GET":
@@ -1237,17 +1345,6 @@ class _Compiler:
                 fname = self.file_arg(args[0], name)
                 task = self.expr(args[1]) if len(args) > 1 else None
                 self.emit(st, "run_file" if name == "RUN" else "stop_file", fname, task)
-                return
-            if name == "TRACE":
-                items: list[tuple[str, Any]] = []
-                for k, a in enumerate(args):
-                    if k:
-                        items.append(("sep", ","))
-                    if isinstance(a, Tree) and a.data == "str_":
-                        items.append(("s", str(a.children[0])[1:-1]))
-                    else:
-                        items.append(("e", self.expr(a)))
-                self.emit(st, "print", items)
                 return
             if name == "GET":
                 if len(args) != 1:

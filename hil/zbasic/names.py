@@ -95,6 +95,8 @@ _SYSTEM_LIST = [
     ("ERRSWITCH", True, 0.0, "error message verbosity (stored; the simulator reports every error)"),
     ("ADDRESS", True, 1.0, "Modbus station address (stored)"),
     ("SYSTEM_ZSET", True, 0.0, "system option bits (stored)"),
+    ("TIME", False, 0.0, "seconds since midnight of the simulated clock (manual p.175), which reads 00:00:00 at "
+                         "power-up (assumed) and runs with the servo ticks; setting it (TIME = hh:mm:ss) is not modelled"),
 ]
 
 SYSTEM_PARAMS: dict[str, SystemParam] = {
@@ -112,7 +114,7 @@ MOVE_CURMARK AXIS_STOPREASON DRIVE_TORQUE DRIVE_MODE DRIVE_FE DRIVE_FE_LIMIT DAC
 PP_STEP AXIS_ZSET AXIS_MODE REP_DIST REP_OPTION STEP_RATIO LIMIT_BUFFERED INVERT_DIR AXIS_ERRCODE
 IP_ADDRESS IP_MASK IP_GATEWAY ETH_MODE PORT_STATUS PROTOCOL CONTROL VERSION SERIAL_NUMBER RUN_ERROR
 ERROR_AXIS PROCESS ENCODER_ID ENCODER_TYPE ENCODER_BITS MOVES_BUFFERED MOVE_TYPE CURRENT_TYPE
-HMI_ENABLE POWER_ON LOCK DATE TIME NODE_STATUS NODE_PROFILE SLOT_STATUS ECAT_MODE
+HMI_ENABLE POWER_ON LOCK DATE NODE_STATUS NODE_PROFILE SLOT_STATUS ECAT_MODE
 """.split())
 
 #: Commands/functions the real controller has that the simulator does not model (refused with their location).
@@ -138,7 +140,11 @@ UNMODELLED_PREFIXES: tuple[tuple[str, str], ...] = (("ZV_", "vision"), ("HMI_", 
 
 
 #: Names the compiler handles itself, outside the tables below (language half of issue 17 adds here).
-LANGUAGE_NAMES: frozenset[str] = frozenset()
+LANGUAGE_NAMES: frozenset[str] = frozenset({
+    "_", "$",  # line continuation [p.88]; the hex-number prefix [p.110]
+    "TRACE", "WARN", "CALL",  # PRINT's grammar [p.160]; the alias of GOSUB [p.94-95]
+    "TIME$", "TOSTR", "VAL", "CHR", "HEX",  # text values [p.5, p.118-119, p.175]: hil.zbasic.runtime_text
+})
 
 #: Names the simulated controller handles by special code in the compiler rather than through a table
 #: (controller half of issue 17 adds here; see /work/notes/zbasic-names.md).
@@ -244,7 +250,6 @@ COMMANDS: dict[str, tuple[int, int, bool]] = {
     "DATUM": (1, 2, True),
     "TABLE": (2, 100_000, False),
     "TRIGGER": (0, 0, False),
-    "TRACE": (1, 64, False),
     "WA": (1, 1, False),
     "SLOT_SCAN": (1, 1, False),
     "SLOT_START": (1, 1, False),

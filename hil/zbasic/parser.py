@@ -15,6 +15,8 @@ Names of commands, axis parameters, functions, variables and SUBs are all
 
 from __future__ import annotations
 
+import re
+
 from lark import Lark, Token, Tree
 from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
@@ -25,7 +27,7 @@ KEYWORDS: tuple[str, ...] = (
     "IF", "THEN", "ELSE", "ELSEIF", "ENDIF", "END", "WHILE", "WEND", "FOR", "TO", "STEP", "NEXT",
     "REPEAT", "UNTIL", "GOTO", "GOSUB", "RETURN", "SUB", "EXIT", "GLOBAL", "DIM", "LOCAL", "CONST",
     "PRINT", "WAIT", "RUNTASK", "STOPTASK", "HALT", "AXIS", "AND", "OR", "XOR", "NOT", "MOD", "REM",
-    "ENDSUB",
+    "ENDSUB", "TRACE", "WARN", "CALL",
 )
 
 _KW_ALT = "|".join(KEYWORDS)
@@ -67,12 +69,12 @@ get_assign: ref EQ NAME HASH expr "," ref "," expr
 call: ref
 bare_call: BARECMD [chan] expr ("," expr)* [AXIS "(" expr ")"]
 chan: HASH expr ","
-print: (PRINT | QMARK) [pchan] (pitem | COMMA | SEMI)*
+print: (PRINT | QMARK | TRACE | WARN) [pchan] (pitem | COMMA | SEMI)*
 pchan: HASH expr [COMMA | SEMI]
 print_star: (PRINT | QMARK) STAR NAME
 pitem: expr
 goto: GOTO NAME
-gosub: GOSUB NAME
+gosub: (GOSUB | CALL) NAME (LPAR [expr ("," expr)*] ")")?
 return_: RETURN [expr]
 end_: END
 halt: HALT
@@ -150,6 +152,9 @@ DIM: "DIM"i
 LOCAL: "LOCAL"i
 CONST: "CONST"i
 PRINT: "PRINT"i
+TRACE: "TRACE"i
+WARN: "WARN"i
+CALL: "CALL"i
 WAIT: "WAIT"i
 RUNTASK: "RUNTASK"i
 STOPTASK: "STOPTASK"i
@@ -162,7 +167,7 @@ NOT: "NOT"i
 MOD: "MOD"i
 
 LABEL.2: /(?!(?:__KW__)(?!\w))[^\W\d]\w*[ \t]*:(?!=)/i
-BARECMD.3: /(?!(?:__KW__)(?!\w))[^\W\d]\w*(?=[ \t]+(?!AXIS(?!\w))(?!REM(?!\w))[^ \t=(:\n'<>*\/\\^,;])/i
+BARECMD.3: /(?!(?:__KW__)(?!\w))[^\W\d]\w*(?=[ \t]+(?!AXIS(?!\w))(?!REM(?!\w))[^ \t=(:\n'<>*\/\\^,;]|")/i
 NAME: /[^\W\d]\w*\$?/i
 NUMBER: /(\d+\.\d*|\.\d+)([eE][+-]?\d+)?|\d+[eE][+-]?\d+|\d+/
 HEX: /\$[0-9a-fA-F]+/
@@ -222,6 +227,50 @@ def normalize_source(text: str) -> str:
     if not text.endswith("\n"):
         text += "\n"
     return text
+
+
+_CONT_MARK = re.compile(r"(?<!\w)_(?!\w)")
+_REM_WORD = re.compile(r"(?<!\w)REM(?!\w)", re.I)
+
+
+def _code_part(line: str) -> str:
+    """``line`` without its comment (``'`` or ``REM`` outside a string in quotes)."""
+    in_str = False
+    for i, ch in enumerate(line):
+        if ch == '"':
+            in_str = not in_str
+        elif not in_str and (ch == "'" or (ch in "rR" and _REM_WORD.match(line, i))):
+            return line[:i]
+    return line
+
+
+def join_continued_lines(text: str) -> str:
+    """Join the lines that end with the continuation mark ``_`` (manual V2.7 p.88: "the statement
+    continues on the next line") to the next line.
+
+    ``text`` is normalized (LF line ends).  The ``_`` must stand apart from a name (``x = a + _``; a
+    name such as ``speed_`` is not a mark) and outside a string or comment.  Each joined line is
+    followed by as many empty lines as it absorbed, so every later line keeps its number; an error
+    in a continuation is reported on the statement's first line."""
+    if _CONT_MARK.search(text) is None:
+        return text
+    lines = text.split("\n")
+    out: list[str] = []
+    pending: list[str] = []
+    for line in lines:
+        code = _code_part(line).rstrip() if "_" in line else ""
+        if code.endswith("_") and _CONT_MARK.search(code, len(code) - 1):
+            pending.append(code[:-1])
+            continue
+        if pending:
+            out.append(" ".join(pending + [line]))
+            out.extend([""] * len(pending))
+            pending = []
+        else:
+            out.append(line)
+    if pending:  # a mark on the last line continues nothing: keep the text as written (a syntax error)
+        out.extend(pending)
+    return "\n".join(out)
 
 
 def _describe_token(tok: Token) -> str:

@@ -111,11 +111,6 @@ def _scanev(st: list, v: float) -> float:
     if prev and not v:
         return -1.0
     return 0.0
-    if v and not prev:
-        return 1.0
-    if prev and not v:
-        return -1.0
-    return 0.0
 
 
 ENV: dict[str, object] = {
@@ -167,3 +162,8 @@ def format_number(v: float) -> str:
     if s in ("-0", ""):
         s = "0"
     return s
+
+
+from .runtime_text import TEXT_HELPERS  # noqa: E402 - text helpers need format_number above
+
+ENV.update(TEXT_HELPERS)

@@ -1,0 +1,89 @@
+"""Text values of the ZBasic run-time environment (manual V2.7 p.5, p.118-119, p.175).
+
+A text value is Python ``bytes`` (GB18030, the controller's one byte per character code, as text
+held in an array): string literals, ``TIME$``, ``TOSTR``, ``CHR``, ``HEX`` and ``+`` of text.
+Numbers joined to text are written as PRINT writes them (assumed: the manual shows ``"..."+n``
+only in published programs, not its output).  The controller prints a text value with PRINT's
+``"text"`` item (``hil.controller.devices``).
+"""
+
+from __future__ import annotations
+
+import re
+
+from .runtime_math import BasicRuntimeError, format_number
+
+#: what VAL reads: leading blanks, a sign, digits with an optional point and exponent (assumed, as C's atof)
+_NUMBER = re.compile(rb"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)")
+
+
+def text_bytes(v: object) -> bytes:
+    """A text value: ``bytes`` as they are, a number as PRINT writes it, an array (a list of character
+    codes up to the first 0, each 1..255) as the text it holds."""
+    if isinstance(v, bytes):
+        return v
+    if isinstance(v, float | int):
+        return format_number(float(v)).encode("ascii")
+    out = bytearray()
+    for x in v:  # type: ignore[union-attr]
+        c = int(x)
+        if c == 0:
+            break
+        if not 0 < c <= 255:
+            raise BasicRuntimeError(f"a text array holds {c}, not a character code 1..255")
+        out.append(c)
+    return bytes(out)
+
+
+def _cat(a: object, b: object) -> bytes:
+    """``a + b`` where one side is text (p.5: strings are combined with ``+``)."""
+    return text_bytes(a) + text_bytes(b)
+
+
+def _tostr(v: float, n: float | None = None, dot: float | None = None) -> bytes:
+    """``TOSTR(v, [N], [DOT])`` (p.119): ``N`` the total width (sign and point included), right-justified;
+    ``DOT`` the decimals, dropped one by one while the text is wider than ``N`` (``TOSTR(-100, 6, 2)``
+    is ``-100.0``).  Without ``DOT`` the number is written as PRINT writes it (assumed)."""
+    if n is None:
+        return format_number(v).encode("ascii")
+    width = int(n)
+    if dot is None:
+        s = format_number(v)
+    else:
+        d = max(0, int(dot))
+        s = f"{v:.{d}f}"
+        while len(s) > width and d > 0:
+            d -= 1
+            s = f"{v:.{d}f}"
+    return s.rjust(width).encode("ascii")
+
+
+def _val(t: object) -> float:
+    """``VAL(text)`` (p.119): the number the text starts with; 0 when it starts with none (assumed)."""
+    m = _NUMBER.match(text_bytes(t))
+    return float(m.group(1)) if m else 0.0
+
+
+def _chr(v: float) -> bytes:
+    """``CHR(code)`` (p.118): one character (0..127; a byte above 127 is half of a GBK character)."""
+    c = int(v)
+    if not 0 <= c <= 127:
+        raise BasicRuntimeError(f"CHR({c}): only 0..127 (ASCII) are modelled; send other bytes with PUTCHAR")
+    return bytes([c])
+
+
+def _hex(v: float) -> bytes:
+    """``HEX(v)`` (p.119): upper-case hex digits of the integer part; negative values as 32-bit two's
+    complement (assumed, as PRINT HEX does)."""
+    return f"{int(v) & 0xFFFFFFFF:X}".encode("ascii")
+
+
+def _hms(seconds: float) -> bytes:
+    """``TIME$`` (p.175): ``hh:mm:ss`` of a number of seconds since midnight."""
+    s = int(seconds) % 86400
+    return f"{s // 3600:02d}:{s // 60 % 60:02d}:{s % 60:02d}".encode("ascii")
+
+
+#: the helpers compiled text expressions call (merged into ``runtime_math.ENV``)
+TEXT_HELPERS: dict[str, object] = {"_cat": _cat, "_tostr": _tostr, "_val": _val, "_chr": _chr, "_hex": _hex,
+                                   "_hms": _hms, "_tb": text_bytes}

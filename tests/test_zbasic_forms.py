@@ -1,0 +1,179 @@
+"""Forms of the language real ZDevelop projects use (issue 17), each per the vendor's manual V2.7:
+line continuation, TIME/TIME$, TRACE, CALL/GOSUB, text values, RUN forms."""
+
+from __future__ import annotations
+
+import pytest
+
+from hil.controller import SimulatedController
+from hil.zbasic import BasicError, compile_source
+from hil.zbasic.parser import join_continued_lines
+
+
+def run(src: str, seconds: float = 1.0, **kw) -> list[str]:
+    c = SimulatedController(**kw)
+    c.load(src, "prog.bas")
+    c.run(seconds)
+    return c.console
+
+
+def error_of(src: str, filename: str = "bad.bas") -> BasicError:
+    with pytest.raises(BasicError) as ei:
+        compile_source(src, filename)
+    return ei.value
+
+
+# --- `_` line continuation [p.88] ------------------------------------------------------------------
+
+def test_underscore_continues_the_statement_on_the_next_line():
+    """Manual p.88: `_` -- "change the following line then continue"."""
+    assert run("x = 1 + _\n    2 + _\n 3\n?x\n") == ["6"]
+
+
+def test_continued_if_condition_runs_like_one_line():
+    assert run("a = 1\nb = 2\nIF a = 1 AND _\n   b = 2 THEN\n  ?\"both\"\nENDIF\n") == ["both"]
+
+
+def test_lines_after_a_continuation_keep_their_numbers():
+    e = error_of("x = 1 + _\n  2\ny = 3\nz = nothing_here\n")
+    assert (e.line, e.col) == (4, 5)
+
+
+def test_a_name_ending_in_underscore_is_not_a_continuation():
+    assert join_continued_lines("speed_ = 1\nx = speed_\n") == "speed_ = 1\nx = speed_\n"
+
+
+def test_underscore_in_a_comment_or_string_is_not_a_continuation():
+    src = "x = 1 ' more _\n?\"a _\"\ny = 2 REM _\n"
+    assert join_continued_lines(src) == src
+
+
+def test_continuation_mark_before_a_comment_continues():
+    assert run("x = 4 + _ ' the rest below\n  5\n?x\n") == ["9"]
+
+
+def test_continuation_on_the_last_line_is_a_located_syntax_error():
+    e = error_of("x = 1\ny = 2 + _\n")
+    assert e.line == 2
+
+
+# --- TIME / TIME$ [p.175] -------------------------------------------------------------------------
+
+def test_time_counts_seconds_of_the_simulated_clock_from_midnight_at_power_up():
+    """Manual p.175: TIME returns the number of seconds after 0:00; the simulated clock reads 00:00:00
+    at power-up (assumed) and runs with the servo ticks."""
+    out = run("?TIME\nDELAY 2500\n?TIME\n", 3.0)
+    assert out == ["0", "2"]
+
+
+def test_time_string_is_hh_mm_ss_of_the_same_clock():
+    c = SimulatedController()
+    c.load("DELAY 3725000\n?TIME$\n?TIME\n", "t.bas")
+    c.run(3726.0)
+    assert c.console == ["01:02:05", "3725"]
+
+
+def test_time_string_text_of_an_independent_computation():
+    from hil.zbasic.runtime_text import _hms
+    for s in (0, 59, 3600, 40541, 86399, 86400 + 61):
+        h, m, sec = (s % 86400) // 3600, (s % 3600) // 60, s % 60
+        assert _hms(float(s)) == f"{h:02d}:{m:02d}:{sec:02d}".encode()
+
+
+def test_setting_time_is_refused_as_read_only():
+    e = error_of("TIME = 5\n")
+    assert "TIME is read-only" in e.message
+
+
+# --- TRACE and WARN with PRINT's grammar [p.160] ---------------------------------------------------
+
+def test_trace_prints_items_side_by_side_like_print():
+    """Manual p.160: TRACE "dpos(0)=" dpos(0) -- grammar same as PRINT."""
+    assert run('x = 3\ntrace "x =" x\nTRACE "a", x; "b"\n') == ["x =3", "a\t3b"]
+
+
+def test_warn_prints_like_print():
+    assert run('WARN "low", 1 + 1\n') == ["low\t2"]
+
+
+# --- CALL, GOSUB sub(), a SUB called bare [p.94-95] -----------------------------------------------
+
+SUBS = "SUB sub1()\n  ?\"sub1\"\nENDSUB\nSUB sub2(p1, p2)\n  ?\"sub2\", p1, p2\nENDSUB\n"
+
+
+@pytest.mark.parametrize("call", ["GOSUB sub1()", "GOSUB sub1", "CALL sub1", "CALL sub1()", "sub1()", "sub1"])
+def test_every_documented_form_calls_a_sub_without_arguments(call):
+    assert run(f"{call}\nEND\n{SUBS}") == ["sub1"]
+
+
+@pytest.mark.parametrize("call", ["GOSUB sub2(1, 2)", "CALL sub2(1, 2)", "sub2(1, 2)", "sub2 1, 2"])
+def test_every_documented_form_passes_arguments(call):
+    assert run(f"{call}\nEND\n{SUBS}") == ["sub2\t1\t2"]
+
+
+def test_gosub_to_a_label_still_returns():
+    assert run("GOSUB lab\n?\"back\"\nEND\nlab:\n?\"in\"\nRETURN\n") == ["in", "back"]
+
+
+def test_call_with_the_wrong_argument_count_is_refused_at_the_call():
+    e = error_of(f"x = 1\nCALL sub2(1)\nEND\n{SUBS}")
+    assert (e.line, e.col) == (2, 1) and "SUB SUB2 takes 2 argument(s), got 1" in e.message
+
+
+def test_gosub_a_label_with_arguments_is_refused():
+    e = error_of("GOSUB lab(1)\nEND\nlab:\nRETURN\n")
+    assert e.line == 1 and "LAB is not a SUB" in e.message
+
+
+# --- text values: +, TOSTR, VAL [p.5, p.119] -------------------------------------------------------
+
+def test_text_joined_with_a_number_prints_the_number_as_print_does():
+    """The AC30x program: PRINT "AXIS DETECTED: AXIS"+axisnum."""
+    assert run('axisnum = 3\nPRINT "AXIS DETECTED: AXIS"+axisnum\n?"v="+2.5+"!"\n') == ["AXIS DETECTED: AXIS3", "v=2.5!"]
+
+
+def test_numbers_added_before_the_text_are_added_as_numbers():
+    """``+`` is left-associative: 1 + 2 is a number before it meets the text."""
+    assert run('?1 + 2 + "x"\n') == ["3x"]
+
+
+def test_tostr_drops_decimals_that_do_not_fit_the_width():
+    """Manual p.119: print tostr(-100,6,2) gives -100.0 (6 characters)."""
+    assert run('?tostr(-100,6,2)\n?"[" + TOSTR(3.14159, 8, 3) + "]"\n?TOSTR(7)\n') == ["-100.0", "[   3.142]", "7"]
+
+
+def test_val_reads_the_number_a_text_starts_with():
+    assert run('?VAL("12.5") + 1\nDIM buf(10)\nbuf = "-3e2mm"\n?VAL(buf)\n?VAL("abc")\n') == ["13.5", "-300", "0"]
+
+
+def test_text_compares_with_text():
+    assert run('DIM b(8)\nb = "ok"\nIF b = "ok" THEN ?"same"\nIF "a" < "b" THEN ?"less"\n') == ["same", "less"]
+
+
+def test_text_joined_with_an_array_holding_text():
+    assert run('DIM name(8)\nname = "leg1"\n?"id: " + name\n') == ["id: leg1"]
+
+
+def test_text_in_a_number_context_is_refused_with_its_location():
+    e = error_of('x = 1\ny = "abc" + 1\n')
+    assert (e.line, e.col) == (2, 5) and "text (a string) is not a number here" in e.message
+
+
+def test_text_compared_with_a_number_is_refused():
+    e = error_of('IF "1" = 1 THEN ?1\n')
+    assert e.line == 1 and "text compares only with text" in e.message
+
+
+def test_val_of_a_number_is_refused():
+    e = error_of("x = VAL(3)\n")
+    assert "VAL takes text" in e.message
+
+
+@pytest.mark.parametrize("args, text", [
+    ((-100.0, 6, 2), b"-100.0"), ((3.14159, 8, 3), b"   3.142"), ((12345.678, 5, 2), b"12346"),
+    ((0.5, 6, 4), b"0.5000"), ((2.0, 4), b"   2"), ((1 / 3,), b"0.3333"),
+])
+def test_tostr_width_and_decimals_by_hand(args, text):
+    """Worked by hand: the decimals shrink until the width fits (p.119), then the text is right-justified."""
+    from hil.zbasic.runtime_text import _tostr
+    assert _tostr(*args) == text
