@@ -99,7 +99,7 @@ def trajectory_options(with_kind: bool = True) -> Callable:
             click.option("--lift", type=opt("lift"), default=20.0, show_default=True, help="Foot lift H, mm."),
             click.option("--period", type=opt("period"), default=1.0, show_default=True, help="Gait cycle T, s."),
             click.option("--duty", type=opt("duty"), default=None,
-                         help="Duty factor (stance fraction) in (0, 1). Default: the chosen gait's (trot, pace, bound 0.5; walk 0.75), 0.5 where no gait is chosen."),
+                         help="Duty factor (stance fraction) in (0, 1). Default: the chosen gait's (trot: the robot file's gait.trot_duty, 0.65 built in; pace, bound 0.5; walk 0.75), 0.5 where no gait is chosen."),
             click.option("--backswing", type=opt("backswing"), default=15.0, show_default=True,
                          help="Quintic backswing S_b after lift-off, mm."),
             click.option("--retraction", type=opt("retraction"), default=15.0, show_default=True,
@@ -199,7 +199,6 @@ def robot_init(file: Path, force: bool) -> None:
     if file.exists() and not force:
         fail(f"{file} exists (use --force to overwrite)")
     write_output(str(file), robotfile.render_toml(default_robot()))
-    wrote(file)
 
 
 # ----------------------------------------------------------------------------- sample / angles
@@ -262,7 +261,7 @@ def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output
 
     r = load_robot(robot_file)
     g = gait.get_gait(gait_name)
-    params = pop_trajectory_params(kw, r, g.duty)
+    params = pop_trajectory_params(kw, r, gait.default_duty(r, g))
     tr = trajectory.make(kind, params)
     with computing("joint angles"):
         track = gait.gait_track(r, tr, g, trajectory.sample_times(params.period, dt, cycles))
@@ -385,7 +384,7 @@ def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, l
     r = load_robot(robot_file)
     g = gait.get_gait(gait_name)
     kind = _apply_params_file(params_file, kw, kind)
-    params = pop_trajectory_params(kw, r, g.duty)
+    params = pop_trajectory_params(kw, r, gait.default_duty(r, g))
     prog = render.generate(r, kind, params, g, template=template, cycles=cycles, dt=dt, leg=leg,
                            allow_violations=allow_violations, strict=not dry_run)
     if dry_run:
@@ -403,6 +402,55 @@ def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, l
 @main.group("hil")
 def hil_group() -> None:
     """Replay programs hardware-in-the-loop."""
+
+
+def live_options(f: Callable) -> Callable:
+    """--live and --hold (hil sim, hil serial, sim serve)."""
+    f = click.option("--hold", is_flag=True,
+                     help="With --live: after the run keep the page, with the final report, until Ctrl-C.")(f)
+    return click.option("--live", "live_addr", metavar="[HOST:]PORT", default=None,
+                        help="Show the run in the browser while it runs: a local page at HOST:PORT "
+                             "(HOST defaults to 127.0.0.1; port 0 picks a free one; the URL is printed on "
+                             "stderr). Needs the live extra: pip install -e \".[live]\".")(f)
+
+
+def open_live(addr: str | None) -> Any:
+    """Start the live view for ``--live ADDR`` (None: no live view); say where it is on stderr."""
+    if addr is None:
+        return None
+    from hil import live
+
+    live.require()
+    from hil.live.server import parse_address
+    from hil.live.session import LiveSession
+
+    session = LiveSession(*parse_address(addr))
+    click.echo(f"live view: {session.start()}", err=True)
+    return session
+
+
+@contextlib.contextmanager
+def closing_live(session: Any) -> Iterator[None]:
+    """Close the live view if the run raises (bad input, Ctrl-C); it stays open otherwise."""
+    try:
+        yield
+    except BaseException:
+        if session is not None:
+            session.close()
+        raise
+
+
+def finish_live(session: Any, report: Any, hold: bool) -> None:
+    """Show the final report on the page; with --hold keep it until Ctrl-C; then close it."""
+    if session is None:
+        return
+    session.finish(report)
+    if hold:
+        click.echo("live view: holding the page with the final report; Ctrl-C to stop", err=True)
+        with contextlib.suppress(KeyboardInterrupt):
+            while True:
+                time.sleep(0.5)
+    session.close()
 
 
 @hil_group.command("sim")
@@ -427,10 +475,21 @@ def hil_group() -> None:
 @click.option("--console", "console_file", type=OutputFile(stdout_ok=True), default=None,
               help="Write the program's PRINT output, one line per PRINT, to FILE or - (stdout; "
                    "the check table then goes to stderr).")
+@click.option("--io", "io_map", type=(bounded_int(1, 4095), bounded_int(1, 4095)), default=None,
+              metavar="INPUTS OUTPUTS",
+              help="Digital inputs and outputs of the simulated controller, e.g. --io 48 16 for expansion "
+                   "I/O (ZIO modules) beyond the built-in 24/12. Default: the robot file's "
+                   "controller.inputs / controller.outputs.")
+@click.option("--scope", "scope_file", type=OutputFile(), default=None,
+              help="Write the program's SCOPE/TRIGGER capture as CSV (sample, tick, time_s, channel).")
+@click.option("--speed", type=click.FloatRange(0, 1000), default=1.0, show_default=True,
+              help="With --live: simulated seconds per real second (0 = as fast as it can).")
+@live_options
 def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_file: Path | None,
             seconds: float | None, robot_file: Path | None,
             inputs_file: Path | None, trace_file: Path | None, report_file: Path | None,
-            plot_file: Path | None, console_file: str | None) -> None:
+            plot_file: Path | None, console_file: str | None, io_map: tuple[int, int] | None,
+            scope_file: Path | None, speed: float, live_addr: str | None, hold: bool) -> None:
     """Run PROGRAM.bas (or a ZDevelop PROJECT.zpj, or several .bas files of one program: UTF-8 or
     GBK, the first auto-runs as task 0) on the simulated ZMC432 and validate every servo tick.
 
@@ -438,6 +497,8 @@ def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_f
     robot, trajectory, gait and cycles; with --pulses T.pulses.csv and no manifest beside the
     program, T.manifest.json beside the table); without a pulse table only the checks that
     need none run. Exit 0 when every check passes, 1 when one fails, 2 on bad input.
+
+    With --live the run is paced at --speed and shown in the browser while it runs.
     """
     from codegen.errors import ValidationFailed
     from codegen.fileio import atomic_write
@@ -449,9 +510,12 @@ def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_f
 
         format_for(plot_file)  # refuse a bad suffix before any work
     r = load_robot(robot_file) if robot_file is not None else None
-    result = sim.simulate_program(program[0], pulses_file, seconds, r, inputs_file,
-                                  extra_programs=program[1:], missing_drives=missing_drives,
-                                  full_trace=trace_file is not None or plot_file is not None)
+    live = open_live(live_addr)
+    with closing_live(live):
+        result = sim.simulate_program(program[0], pulses_file, seconds, r, inputs_file,
+                                      extra_programs=program[1:], missing_drives=missing_drives,
+                                      full_trace=trace_file is not None or plot_file is not None,
+                                      runner=None if live is None else live.sim_runner(speed), io=io_map)
     if trace_file is not None:
         sim.save_trace(result.trace, trace_file)
         wrote(trace_file)
@@ -465,7 +529,13 @@ def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_f
         wrote(plot_file)
     if console_file is not None:
         write_output(console_file, sim.console_text(result))
+    if scope_file is not None:
+        from hil.controller.scope import scope_csv
+
+        atomic_write(scope_file, scope_csv(*result.scope, result.trace.servo_period))
+        wrote(scope_file)
     click.echo(sim.format_report(result), nl=False, err=console_file == "-")
+    finish_live(live, result.report, hold)
     if not result.report.passed:
         failed = [c.name for c in result.report.failures]
         raise ValidationFailed(f"hil sim {program[0].name}: {len(failed)} of {len(result.report.checks)} "
@@ -492,7 +562,6 @@ def _keeps_previous_program_on_interrupt(f: Callable) -> Callable:
             fail(f"interrupted while sampling: the new program ({committed[:16]}) was committed and was "
                  "running; " + ("zmc-gait stopped it" if exc.stopped else  # type: ignore[attr-defined]
                                 "its STOP was not acknowledged, so it may still be running"), 130)
-
 
     return wrapper
 
@@ -826,6 +895,10 @@ def sim_group() -> None:
               "--program overrides the generated default player.")
 @click.option("--modbus-tcp", "modbus_tcp", type=click.IntRange(0, 65535), default=None, metavar="PORT",
               help="Also serve Modbus TCP on 127.0.0.1:PORT (0 = any free port; printed).")
+@click.option("--zmotion-eth", "zmotion_eth", default=None, metavar="ADDR",
+              help="Also answer Zmotion's PC library (ZMC_OpenEth: your own software, zmc-gait --via zmotion) "
+                   "on ADDR:502, UDP and TCP; alone, no --pty/--tcp needed. Port 502 needs root or a private "
+                   "network namespace (unshare -rn). See docs/zmotion-ethernet.md.")
 @click.option("--address", type=click.IntRange(1, 247), default=1, show_default=True,
               help="Modbus station ADDRESS the controller answers (RTU and TCP).")
 @robot_option
@@ -834,9 +907,10 @@ def sim_group() -> None:
 @_keeps_previous_program_on_interrupt
 def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str | None, speed: float,
               program: Path | None, run_program: bool, modbus: bool, modbus_tcp: int | None, address: int,
-              robot_file: Path | None, missing_drives: tuple[int, ...] = ()) -> None:
-    """Serve the simulated controller (ZGL/1 and Modbus RTU, and with --modbus-tcp Modbus TCP)
-    until interrupted.
+              robot_file: Path | None, missing_drives: tuple[int, ...] = (),
+              zmotion_eth: str | None = None) -> None:
+    """Serve the simulated controller (ZGL/1 and Modbus RTU, and with --modbus-tcp Modbus TCP,
+    with --zmotion-eth Zmotion's Ethernet protocol) until interrupted.
 
     The controller's axes, servo period and motion buffer come from the robot file. Modbus map as
     a ZMC432's: MODBUS_REG(n) at 4x n, DPOS(axis) floats at 4x 10000 + 2*axis, MPOS at 11000 +
@@ -853,8 +927,8 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
 
-    if use_pty == (tcp_port is not None):
-        raise click.UsageError("give exactly one of --pty or --tcp PORT")
+    if use_pty == (tcp_port is not None) and (use_pty or zmotion_eth is None):
+        raise click.UsageError("give exactly one of --pty or --tcp PORT (or --zmotion-eth ADDR alone)")
     cfg = FaultConfig.parse(faults)
     server = LinkServer(ctl, speed=speed, faults=cfg, unit=address,
                         filename=program.name if program is not None else "<upload>")
@@ -870,10 +944,19 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
             raise ParameterError(f"--program {exc}") from None
     elif modbus:
         server.load_program(default_player(), autorun=True)
-    ep = PtyServer(server, baud=baud, faults=cfg) if use_pty else TcpServer(server, port=tcp_port, baud=baud, faults=cfg)
-    ep.start()
-    where = ep.device if use_pty else f"socket://127.0.0.1:{ep.port}"
-    click.echo(where)
+    zeth = None
+    if zmotion_eth is not None:
+        from hil.link.zmotion_eth_net import serve as serve_zmotion_eth
+
+        zeth = serve_zmotion_eth(server, zmotion_eth)
+        click.echo(f"zmotion-eth {zeth.host}:{zeth.port}")
+    if use_pty or tcp_port is not None:
+        ep = PtyServer(server, baud=baud, faults=cfg) if use_pty else TcpServer(server, port=tcp_port, baud=baud, faults=cfg)
+        ep.start()
+        where = ep.device if use_pty else f"socket://127.0.0.1:{ep.port}"
+        click.echo(where)
+    else:
+        ep, where = zeth, f"{zeth.host}:{zeth.port} (Zmotion Ethernet, UDP and TCP)"  # type: ignore[union-attr]
     mtcp = None
     if modbus_tcp is not None:
         from hil.link.modbus_tcp import ModbusTcpServer
@@ -885,7 +968,8 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
                "Ctrl-C to stop", err=True)
     sys.stdout.flush()
     try:
-        while ep._thread is not None and ep._thread.is_alive() and (mtcp is None or mtcp.alive):
+        while ep._thread is not None and ep._thread.is_alive() and (mtcp is None or mtcp.alive) \
+                and (zeth is None or zeth.alive):
             time.sleep(0.2)
     except KeyboardInterrupt:
         pass
@@ -893,6 +977,10 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
         ep.stop()
         if mtcp is not None:
             mtcp.stop()
+        if zeth is not None:
+            zeth.stop()
+    if zeth is not None and zeth.error is not None:
+        fail(f"Zmotion Ethernet server stopped: {type(zeth.error).__name__}: {zeth.error}; sim serve ends", 1)
     if ep.error is not None:
         fail(f"server stopped: {ep.error}", 1)
     if mtcp is not None and mtcp.error is not None:
@@ -1019,33 +1107,49 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
 @click.option("--params", "params_file", type=InputFile("parameter file", MAX_TEXT_BYTES), default=None,
               help="Trajectory parameters from a TOML file ([trajectory], as `optimize -o best.toml` writes); "
                    "options given on the command line win.")
+@click.option("--timestep", "timestep_s", type=finite_float(1e-5, 0.01), default=None,
+              help="Physics time step, s (1e-5 .. 0.01; must divide the servo period). "
+                   "Default: the robot file's physics.timestep_s (0.00025 built in).")
+@click.option("--body", "body_mode", type=click.Choice(["free", "level-rig"]), default="free", show_default=True,
+              help="free: the body has all six degrees of freedom; level-rig: its rotations are locked "
+                   "(a test rig, labelled as such; never a free walk).")
+@click.option("--save-model", "save_model_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Also write DIR/model.xml (compiled MJCF), DIR/controls.npz (time, targets, velocities in "
+                   "actuator order) and DIR/qpos0.npy for each trajectory (DIR/KIND/...) to replay in bare MuJoCo.")
 @robot_option
 def physics(kind: str, gait_name: str, seconds: float, friction: float | None, fmt: str,
             plot_file: Path | None, robot_file: Path | None, drive: str = "prototype", terrain: str = "flat",
-            perturb: bool = False, params_file: Path | None = None, **kw: Any) -> None:
+            perturb: bool = False, params_file: Path | None = None, timestep_s: float | None = None,
+            body_mode: str = "free", save_model_dir: Path | None = None, **kw: Any) -> None:
     """Walk the robot in MuJoCo on the generated pulse table and measure it.
 
     Prints body displacement against the no-slip prediction S/(duty*T)*t and the paper's
-    50 mm/s, foot slip per step, body height, pitch and roll ranges and whether it fell,
-    then the assumptions in force. JSON: a list of objects, one per trajectory.
+    50 mm/s, foot slip per step (stance, swing, total), body height, pitch and roll, then per
+    leg apex clearance, mid-swing load and slip, the gait-validity verdict, the motors'
+    demand at the cranks and the assumptions in force. JSON: a list of objects, one per
+    trajectory. Exit 1 when a walk does not walk as planned (a swing foot loaded or low).
     """
     from codegen import gait, physics as phys
+    from codegen.errors import ValidationFailed
     from codegen.robot import load_robot
 
     r = load_robot(robot_file)
     g = gait.get_gait(gait_name)
     kind = _apply_params_file(params_file, kw, kind)
-    params = pop_trajectory_params(kw, r, g.duty)
+    params = pop_trajectory_params(kw, r, gait.default_duty(r, g))
     kinds = ["quintic", "cycloid", "cubic"] if kind == "all" else [kind]
     from codegen.terrain import parse_terrain
 
-    options = phys.PhysicsOptions(drive=drive, terrain=parse_terrain(terrain))
+    options = phys.PhysicsOptions(drive=drive, terrain=parse_terrain(terrain), timestep_s=timestep_s, body=body_mode)
     if perturb:
-        if plot_file is not None:
-            raise click.UsageError("--plot does not combine with --perturb (it plots one walk per trajectory)")
+        if plot_file is not None or save_model_dir is not None:
+            raise click.UsageError("--plot and --save-model do not combine with --perturb (they need one walk per "
+                                   "trajectory)")
         runs = phys.run_perturbed(r, kinds, params, g, seconds, friction, options=options,
                                   progress=lambda line: click.echo(f"physics: {line}", err=True))
         click.echo(phys.perturbed_json(runs) if fmt == "json" else phys.format_spread(runs), nl=False)
+        if (message := phys.verdict_message(runs["nominal"])) is not None:
+            raise ValidationFailed(f"physics: nominal walk {message}")
         return
     if plot_file is not None:
         from codegen.plots import format_for
@@ -1062,7 +1166,12 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
     if plot_file is not None:
         phys.save_physics_figure(results, plot_file)
         wrote(plot_file)
+    if save_model_dir is not None:
+        for path in phys.save_models(r, kinds, params, g, seconds, friction, save_model_dir, options=options):
+            click.echo(f"wrote {path}", err=True)
     click.echo(phys.results_json(results) if fmt == "json" else phys.format_table(results, params), nl=False)
+    if (message := phys.verdict_message(results)) is not None:
+        raise ValidationFailed(f"physics: {message}")
 
 
 # ----------------------------------------------------------------------------- optimize
@@ -1161,7 +1270,7 @@ def optimize(kind: str, objectives: str, trials: int, workers: int, storage: str
 
     try:
         study = opt.run_study(r, cfg, trials=trials, storage=storage, study_name=study_name, workers=workers,
-                              progress=progress)
+                              progress=progress, notes=lambda line: click.echo(f"optimize: {line}", err=True))
     finally:
         if bar_state["bar"] is not None:
             bar_state["bar"].__exit__(None, None, None)
@@ -1252,12 +1361,12 @@ def run_command(outdir: Path, kind: str, cycles: int, physics_seconds: float, ro
     Exit 0 when every stage passes, 1 when a check fails, 2 on bad input.
     """
     from codegen.errors import ValidationFailed
-    from codegen.gait import get_gait
+    from codegen.gait import default_duty, get_gait
     from codegen.robot import load_robot
     from hil.job import run_job
 
     r = load_robot(robot_file)
-    params = pop_trajectory_params(kw, r, get_gait("trot").duty)
+    params = pop_trajectory_params(kw, r, default_duty(r, get_gait("trot")))
     result = run_job(r, outdir, params, kind=kind, cycles=cycles, physics_seconds=physics_seconds,
                      progress=lambda line: click.echo(f"zmc-gait run: {line}", err=True))
     click.echo(result.summary(), nl=False)

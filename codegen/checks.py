@@ -302,9 +302,16 @@ ROBOT_BOUNDS: dict[str, Bounds] = {
     "kv": Bounds(0, 1e6, unit="N*m*s/rad"),
     "torque_limit_nm": Bounds(0, 1e6, lo_open=True, unit="N*m"),
     "friction": Bounds(0, 10.0),
-    "timestep_s": Bounds(1e-4, 0.01, unit="s"),
+    "timestep_s": Bounds(1e-5, 0.01, unit="s"),
     "armature_kgm2": Bounds(0, 1000.0, unit="kg*m^2"),
-    "com_offset_mm": Bounds(-100_000.0, 100_000.0, unit="mm"),
+    # body centre of mass and inertia, motor torque-speed limits, gait placement (issue 19)
+    "com_x_mm": Bounds(-1000.0, 1000.0, unit="mm"), "com_z_mm": Bounds(-1000.0, 1000.0, unit="mm"),
+    "ixx_kgm2": Bounds(0, 1e4, lo_open=True, unit="kg*m^2"), "iyy_kgm2": Bounds(0, 1e4, lo_open=True, unit="kg*m^2"),
+    "izz_kgm2": Bounds(0, 1e4, lo_open=True, unit="kg*m^2"),
+    "pullout_torque_nm": Bounds(0, 1e5, lo_open=True, unit="N*m"),
+    "corner_rpm": Bounds(0, 1e6, lo_open=True, unit="rpm"), "max_rpm": Bounds(0, 1e6, lo_open=True, unit="rpm"),
+    "stance_centre_mm": Bounds(-500.0, 500.0, unit="mm"),
+    "trot_duty": Bounds(0, 1, lo_open=True, hi_open=True),
 }
 
 #: Range of an integer setting without its own entry in :data:`ROBOT_BOUNDS` (signed 32 bits).

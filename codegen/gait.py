@@ -3,6 +3,13 @@
 A leg with offset ``phi`` (fraction of T) is at local time ``(t - phi·T) mod T``,
 swing first.  :func:`gait_track` samples the foot of all four legs and solves
 the eight motor angles.
+
+Balance by design (issue 19): the trajectories of math.md §2 run their stance from
+``x = S`` to ``x = 0`` (ahead of the hip).  The generator places every stroke on the
+robot instead: :func:`stance_shift_mm` moves the foot path along x so that the stance
+stroke's centre lies ``robot.gait.stance_centre_mm`` from the body's centre of mass
+(``robot.body.com_x_mm``).  :func:`place` wraps a trajectory with that shift;
+:func:`gait_track` (and so every pulse table) always plays the placed path.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ import numpy as np
 from .errors import ParameterError
 from .kinematics import LegSolution, solve_leg
 from .robot import LEG_NAMES, Robot
-from .trajectory import Samples, Trajectory
+from .trajectory import Samples, Trajectory, TrajectoryParams
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,46 @@ class GaitTrack:
         return out
 
 
+def default_duty(robot: Robot, gait: Gait) -> float:
+    """The duty factor used when none is given: ``robot.gait.trot_duty`` for the trot, else the gait's own."""
+    return robot.gait.trot_duty if gait.name == "trot" else gait.duty
+
+
+def stance_shift_mm(robot: Robot, params: TrajectoryParams) -> float:
+    """Shift of the foot path along x (mm, + = forward) that places the stance on the robot.
+
+    The stance of every trajectory kind runs from ``x = S`` to ``0``, centre ``S/2``; the shift
+    puts that centre at ``body.com_x_mm + gait.stance_centre_mm`` from the hip.
+    """
+    return robot.body.com_x_mm + robot.gait.stance_centre_mm - params.step / 2.0
+
+
+class PlacedTrajectory(Trajectory):
+    """A trajectory shifted by ``shift_mm`` along x (the path the robot's feet play), same timing."""
+
+    def __init__(self, inner: Trajectory, shift_mm: float) -> None:
+        super().__init__(inner.params)
+        self.inner = inner
+        self.shift_mm = float(shift_mm)
+        self.name = inner.name  # type: ignore[misc]
+        self.label = inner.label  # type: ignore[misc]
+
+    def sample(self, t: np.ndarray) -> Samples:
+        s = self.inner.sample(t)
+        return Samples(s.t, s.x + self.shift_mm, s.y, s.vx, s.vy, s.ax, s.ay, s.jx, s.jy)
+
+    def position(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y = self.inner.position(t)
+        return x + self.shift_mm, y
+
+
+def place(robot: Robot, trajectory: Trajectory) -> PlacedTrajectory:
+    """``trajectory`` placed on ``robot`` (:func:`stance_shift_mm`); an already placed one is returned as it is."""
+    if isinstance(trajectory, PlacedTrajectory):
+        return trajectory
+    return PlacedTrajectory(trajectory, stance_shift_mm(robot, trajectory.params))
+
+
 def leg_times(t: np.ndarray, offset: float, period: float) -> np.ndarray:
     """Local time of a leg with phase ``offset``: ``(t - offset·T) mod T``, s."""
     return np.mod(np.asarray(t, dtype=float) - offset * period, period)
@@ -79,7 +126,9 @@ def gait_track(
 
     With ``derivatives=False`` only positions are evaluated (the feet's velocity,
     acceleration and jerk arrays are then empty), the fast path for pulse tables.
+    The feet play the placed path (:func:`place`); ``feet`` holds it (x from the rest foot).
     """
+    trajectory = place(robot, trajectory)
     t = np.asarray(t, dtype=float)
     period = trajectory.params.period
     feet: dict[str, Samples] = {}

@@ -122,6 +122,29 @@ def linkage_forward(
     return theta_h, theta_k
 
 
+def _crank_slope(q: np.ndarray, r: float) -> np.ndarray:
+    """d/dq of ``atan2(r sin q, 1 - r cos q)``: ``r (cos q - r) / (1 - 2 r cos q + r²)``."""
+    c = np.cos(q)
+    return r * (c - r) / (1.0 - 2.0 * r * c + r * r)
+
+
+def crank_jacobian(theta1: np.ndarray, theta2: np.ndarray, link: Linkage,
+                   geom: LegGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Partial derivatives of :func:`linkage_forward`: ``(dθh/dθ1, dθh/dθ2, dθk/dθ1, dθk/dθ2)`` (rad/rad).
+
+    ``θh`` depends on ``θ1`` only (so ``dθh/dθ2 = 0``); ``θk`` on both through the rocker
+    angle ``ω = -β + φ(γ)``.  Crank speeds are ``J·q̇`` and crank torques ``J⁻ᵀ·τ`` (virtual work).
+    """
+    a, b, a1, b1, c, l1 = link.a_mm, link.b_mm, link.a1_mm, link.b1_mm, link.c_mm, geom.thigh_mm
+    beta = np.asarray(theta1, dtype=float) - math.radians(geom.rest_theta1_deg)
+    gamma = np.asarray(theta2, dtype=float) - math.radians(geom.rest_theta2_deg)
+    dh1 = -_crank_slope(beta, a / b)
+    dphi = _crank_slope(gamma, c / l1)
+    omega = -beta + np.arctan2(c * np.sin(gamma), l1 - c * np.cos(gamma))
+    dk = _crank_slope(omega, a1 / b1)
+    return dh1, np.zeros_like(dh1), -dk, dk * dphi
+
+
 def _crank_inverse(
     theta: np.ndarray, ratio: float, what: str, leg: str | None, t: np.ndarray | None, shown_sign: float = 1.0
 ) -> np.ndarray:

@@ -35,7 +35,7 @@ from .errors import ParameterError
 from .gait import Gait, leg_times
 from .kinematics import linkage_inverse
 from .pulses import PulseTable, build_pulse_table, pulses_to_angles
-from .robot import Leg, Robot
+from .robot import Leg, Motor, Robot
 from .terrain import FLAT, Terrain
 from .trajectory import TrajectoryParams, make
 
@@ -137,6 +137,9 @@ class PhysicsOptions:
     contact: Contact = field(default_factory=Contact)
     terrain: Terrain = FLAT
     timestep_s: float | None = None
+    #: ``free``: the body has all six degrees of freedom (the default, the only walk that counts);
+    #: ``level-rig``: its rotations are locked (a test rig that holds it level), labelled in every report
+    body: str = "free"
 
     def robot(self, robot: Robot) -> Robot:
         """The robot as simulated: the drive's gains and the time step in ``robot.physics``."""
@@ -145,12 +148,17 @@ class PhysicsOptions:
         r = get_drive(self.drive).apply(robot)
         if self.timestep_s is not None:
             h = float(self.timestep_s)
-            if not (math.isfinite(h) and 0 < h <= 0.01):
-                raise ParameterError(f"physics time step must be in (0, 0.01] s, got {self.timestep_s!r}")
+            if not (math.isfinite(h) and MIN_TIMESTEP_S <= h <= 0.01):
+                raise ParameterError(f"physics time step must be in [{MIN_TIMESTEP_S:g}, 0.01] s, got {self.timestep_s!r}")
+        if self.body not in BODY_MODES:
+            raise ParameterError(f"body must be one of {', '.join(BODY_MODES)}, got {self.body!r}")
             r = replace(r, physics=replace(r.physics, timestep_s=h))
         return r
 
 
+#: How the body is held: free (six degrees of freedom) or on a level rig (rotations locked).
+BODY_MODES: tuple[str, ...] = ("free", "level-rig")
+MIN_TIMESTEP_S = 1e-5  #: the finest physics step accepted (convergence checks against h/4 .. h/25)
 DEFAULT_OPTIONS = PhysicsOptions()
 CONVERGED_TIMESTEP_S = 0.00025  #: the convergence study's time step (halving it changes the figures < 5 %)
 
@@ -325,11 +333,13 @@ def build_mjcf(robot: Robot, friction: float | None = None, options: PhysicsOpti
   </default>{asset_xml}
   <worldbody>
     {terrain.floor_xml(fr)}
-    <body name="body" pos="0 0 1">
-      <freejoint name="root"/>
-      <geom name="body" type="box" pos="{_f(ph.com_offset_mm * MM)} 0 0"
+    <body name="body" pos="0 0 {1 if opts.body == "free" else 0}">
+      {_root_joint(opts)}
+      <inertial pos="{_f(body.com_x_mm * MM)} 0 {_f(body.com_z_mm * MM)}" mass="{_f(body_box_mass_kg(robot))}"
+                diaginertia="{_f(body.ixx_kgm2)} {_f(body.iyy_kgm2)} {_f(body.izz_kgm2)}"/>
+      <geom name="body" type="box"
             size="{_f(body.length_mm * MM / 2)} {_f(body.width_mm * MM / 2)} {_f(body.height_mm * MM / 2)}"
-            mass="{_f(body_box_mass_kg(robot))}" contype="2" conaffinity="1" rgba="0.6 0.6 0.6 1"/>
+            contype="2" conaffinity="1" rgba="0.6 0.6 0.6 1"/>
       <site name="body" pos="0 0 0" size="0.01"/>{''.join(legs_xml)}
     </body>
   </worldbody>
@@ -340,6 +350,14 @@ def build_mjcf(robot: Robot, friction: float | None = None, options: PhysicsOpti
   </sensor>
 </mujoco>
 """
+
+
+def _root_joint(options: PhysicsOptions) -> str:
+    """The body's joint to the world: a free joint, or three slides (the level rig: no rotation)."""
+    if options.body == "free":
+        return '<freejoint name="root"/>'
+    return "".join(f'<joint name="root.{a}" type="slide" axis="{v}"/>'
+                   for a, v in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1")))
 
 
 def build_model(robot: Robot, friction: float | None = None, options: PhysicsOptions | None = None) -> mujoco.MjModel:
@@ -353,7 +371,8 @@ def initial_qpos(robot: Robot, model: mujoco.MjModel, joints: np.ndarray, cleara
     point) and the joints at ``joints`` (rad, (8,))."""
     q = np.zeros(model.nq)
     q[2] = (robot.leg.h1 + robot.physics.foot_radius_mm + clearance_mm + terrain.top_mm) * MM
-    q[3] = 1.0
+    if model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE:
+        q[3] = 1.0  # unit quaternion; the level rig's three slides have no rotation
     for i, name in enumerate(joint_names(robot)):
         q[model.jnt_qposadr[model.joint(name).id]] = joints[i]
     return q
@@ -459,6 +478,38 @@ class Step:
 
 
 @dataclass(frozen=True)
+class LegFigures:
+    """One leg's walk, per phase (issue 19: summaries never mix legs).  Lengths mm, loads fractions of weight.
+
+    Swing figures are over the leg's complete commanded swings, stance figures over its
+    complete stances; "mid-swing" is the middle :data:`MID_SWING` of each swing.
+    """
+
+    leg: str
+    swings: int  #: complete swings measured
+    apex_clearance_mm: float  #: lowest over the swings of the foot's highest point above the ground
+    apex_clearance_median_mm: float  #: median over the swings of the same
+    mid_swing_load: float  #: highest over the swings of the mean normal force in mid-swing / weight
+    mid_swing_peak_load: float  #: largest normal force in any mid-swing / weight
+    swing_contact_fraction: float  #: share of the commanded swing time in contact
+    swing_slip_mm: float  #: mean per swing: sliding path while in contact during the commanded swing
+    stance_slip_mm: float  #: mean per stance: sliding path while in contact (:attr:`Step.slip_mm`)
+    slip_per_step_mm: float  #: swing + stance sliding per gait cycle (one step of this foot)
+
+
+@dataclass(frozen=True)
+class MotorFigures:
+    """What one motor had to deliver at its crank, against its torque-speed limit (motor side)."""
+
+    motor: str  #: ``LF.hip`` style name
+    peak_torque_nm: float  #: largest |motor torque| = |crank torque| / gear, N·m
+    peak_rpm: float  #: largest |motor speed| = gear · |crank speed|, rpm
+    worst_ratio: float  #: largest demand / limit at the speed of the moment (> 1: steps lost)
+    over_s: float  #: time the demand exceeded the limit, s
+    lost_steps: bool  #: the demand exceeded the limit at least once
+
+
+@dataclass(frozen=True)
 class PhysicsResult:
     """What :func:`run_physics` measured.  Lengths mm, angles degrees, times s."""
 
@@ -467,7 +518,7 @@ class PhysicsResult:
     displacement_mm: float  #: forward body displacement over the walk
     predicted_no_slip_mm: float  #: S/(duty·T)·seconds (math.md §5)
     paper_mm: float  #: the paper's quoted 50 mm/s · seconds
-    mean_slip_mm_per_step: float  #: mean of :attr:`Step.slip_mm` over the complete stances
+    mean_slip_mm_per_step: float  #: mean of :attr:`Step.slip_mm` over the complete stances (stance sliding)
     body_height_range_mm: float  #: max - min hip-plane height after the settle time
     pitch_range_deg: float
     roll_range_deg: float
@@ -480,10 +531,10 @@ class PhysicsResult:
     max_tracking_error_deg: float  #: largest |joint angle - command| during the walk
     predicted_rolling_mm: float = float("nan")  #: no-slip line with the rolling foot sphere (commanded sweep + r·Δψ)
     shortfall: float = float("nan")  #: 1 - displacement / predicted_rolling_mm (0 = walks its no-slip line)
-    swing_load_mean: float = float("nan")  #: mean normal force on commanded-swing feet / body weight
+    total_slip_mm_per_step: float = float("nan")  #: mean over legs of swing + stance sliding per foot-cycle
+    worst_mid_swing_load: float = float("nan")  #: the worst leg's :attr:`LegFigures.mid_swing_load`
+    worst_apex_clearance_mm: float = float("nan")  #: the worst leg's :attr:`LegFigures.apex_clearance_mm`
     swing_load_peak_n: float = float("nan")  #: largest normal force on one commanded-swing foot, N
-    swing_contact_fraction: float = float("nan")  #: share of commanded swing time a foot spends in contact
-    swing_clearance_mm: float = float("nan")  #: median over swings of the foot's highest point above the ground
     support_pattern: tuple[float, ...] = ()  #: share of the walk with 0, 1, 2, 3, 4 feet carrying weight
     energy_j: float = float("nan")  #: mechanical work of the joint drives, integral of |tau·qdot|, J
     energy_per_m_j: float = float("nan")  #: energy_j per metre of displacement (inf when it did not advance)
@@ -494,33 +545,65 @@ class PhysicsResult:
     drive: str = "prototype"
     terrain: str = "flat"
     timestep_s: float = float("nan")
+    body: str = "free"  #: free body or level rig (:data:`BODY_MODES`)
+    lift_mm: float = float("nan")  #: the commanded lift H
+    valid: bool = True  #: walks as planned (:func:`walk_verdict`)
+    invalid_reasons: tuple[str, ...] = ()  #: why not, with the leg and the numbers
+    lost_steps: bool = False  #: some motor's demand exceeded its torque-speed limit
+    legs: tuple[LegFigures, ...] = ()
+    motors: tuple[MotorFigures, ...] = ()
     steps: tuple[Step, ...] = ()
     time_s: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)  #: series sample times
     displacement_series_mm: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     assumptions: tuple[tuple[str, Any], ...] = ()
 
     def to_dict(self, series: bool = False) -> dict[str, Any]:
-        """JSON-ready dict: the figures, the assumptions, the steps; the time series only if ``series``."""
-        d: dict[str, Any] = {
-            k: getattr(self, k)
-            for k in (
-                "trajectory", "seconds", "displacement_mm", "predicted_no_slip_mm", "paper_mm",
-                "mean_slip_mm_per_step", "body_height_range_mm", "pitch_range_deg", "roll_range_deg", "fell",
-                "friction", "gait", "mean_net_slip_mm_per_step", "scuff_mm_per_cycle", "body_height_mean_mm",
-                "max_tracking_error_deg", "predicted_rolling_mm", "shortfall", "swing_load_mean",
-                "swing_load_peak_n", "swing_contact_fraction", "swing_clearance_mm", "energy_j",
-                "energy_per_m_j", "cost_of_transport", "peak_roll_deg", "peak_pitch_deg", "sink_mm", "drive", "terrain",
-                "timestep_s",
-            )
-        }
-        d = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+        """JSON-ready dict: the figures, the verdict, per leg and motor, the steps; the series only if ``series``."""
+        skip = {"support_pattern", "invalid_reasons", "legs", "motors", "steps", "time_s", "displacement_series_mm",
+                "assumptions"}
+        d: dict[str, Any] = {f.name: _json_number(getattr(self, f.name)) for f in fields(self) if f.name not in skip}
         d["support_pattern"] = list(self.support_pattern)
+        d["invalid_reasons"] = list(self.invalid_reasons)
+        d["legs"] = [{k: _json_number(v) for k, v in vars(leg).items()} for leg in self.legs]
+        d["motors"] = [{k: _json_number(v) for k, v in vars(m).items()} for m in self.motors]
         d["steps"] = [vars(s).copy() for s in self.steps]
         d["assumptions"] = {k: v for k, v in self.assumptions}
         if series:
             d["time_s"] = self.time_s.tolist()
             d["displacement_series_mm"] = self.displacement_series_mm.tolist()
         return d
+
+
+def _json_number(v: Any) -> Any:
+    """None for a non-finite float (JSON has no inf or NaN), the value otherwise."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+MID_SWING = (0.2, 0.8)  #: the middle 60 % of a swing, as fractions of the swing time
+GATE_MID_SWING_LOAD = 0.05  #: a swing foot carrying more than this fraction of the weight in mid-swing ...
+GATE_CLEARANCE_FRACTION = 0.5  #: ... or clearing less than this fraction of the lift: does not walk as planned
+
+
+def walk_verdict(legs: tuple[LegFigures, ...], lift_mm: float, fell: bool) -> tuple[str, ...]:
+    """Why a walk does not walk as planned (empty: it does): the gait-validity gate of issue 19.
+
+    Per leg: mid-swing load above :data:`GATE_MID_SWING_LOAD` of the weight, or an apex
+    clearance below :data:`GATE_CLEARANCE_FRACTION` of the commanded lift; and a fall.
+    """
+    reasons = ["the robot fell"] if fell else []
+    lo, hi = MID_SWING
+    for leg in legs:
+        if leg.swings == 0:
+            reasons.append(f"{leg.leg}: no complete swing in the walk (walk longer)")
+            continue
+        if leg.mid_swing_load > GATE_MID_SWING_LOAD:
+            reasons.append(f"{leg.leg}: swing foot carries {100 * leg.mid_swing_load:.1f} % of the weight in mid-swing "
+                           f"({100 * lo:.0f}-{100 * hi:.0f} % of the swing; allowed {100 * GATE_MID_SWING_LOAD:g} %)")
+        need = GATE_CLEARANCE_FRACTION * lift_mm
+        if leg.apex_clearance_mm < need:
+            reasons.append(f"{leg.leg}: swing foot clears only {leg.apex_clearance_mm:.1f} mm (commanded lift "
+                           f"{lift_mm:g} mm, at least {need:g} mm needed)")
+    return tuple(reasons)
 
 
 def fell_height_mm(robot: Robot) -> float:
@@ -687,6 +770,43 @@ def walk_plans(
     return [_measure(robot, p, sd[i], lay, steps_per_tick, mu, opts) for i, p in enumerate(plans)]
 
 
+def save_models(robot: Robot, kinds: list[str], params: TrajectoryParams, gait: Gait, seconds: float,
+                friction: float | None, directory: Any, *, options: PhysicsOptions | None = None,
+                settle_s: float = SETTLE_S) -> list[Any]:
+    """Write each walk as a self-contained replay: ``DIR/KIND/model.xml`` (the compiled model, saved by
+    MuJoCo: no include, no asset outside it), ``controls.npz`` (``time`` s, ``targets`` rad, ``velocities``
+    rad/s, ``ctrl`` the actuator inputs, all in actuator order; ``actuators`` their names; ``steps_per_tick``)
+    and ``qpos0.npy``.  Replaying: hold ``ctrl[k]`` for ``steps_per_tick`` physics steps from ``qpos0``.
+    Returns the paths written (each file atomically)."""
+    import io
+    import tempfile
+    from pathlib import Path
+
+    from .fileio import atomic_write_many
+
+    opts = options or DEFAULT_OPTIONS
+    sim = opts.robot(robot)
+    mu = resolve_friction(sim, friction, opts)
+    model = build_model(robot, mu, opts)
+    with tempfile.TemporaryDirectory() as tmp:  # mj_saveLastXML needs a file path
+        mujoco.mj_saveLastXML(str(Path(tmp) / "model.xml"), model)
+        xml = (Path(tmp) / "model.xml").read_text()
+    files: dict[Path, Any] = {}
+    servo = sim.controller.servo_period_s
+    for kind in kinds:
+        plan = plan_walk(robot, kind, params, gait, seconds, settle_s=settle_s)
+        out = Path(directory) / kind
+        buf = io.BytesIO()
+        np.savez(buf, time=np.arange(plan.commands.shape[0]) * servo, targets=plan.commands,
+                 velocities=plan.velocities, ctrl=actuator_controls(sim, plan.commands, plan.velocities),
+                 actuators=np.array(joint_names(sim)), steps_per_tick=np.array(_steps_per_tick(sim)))
+        q0 = io.BytesIO()
+        np.save(q0, initial_qpos(sim, model, plan.commands[0], terrain=opts.terrain))
+        files.update({out / "model.xml": xml, out / "controls.npz": buf.getvalue(), out / "qpos0.npy": q0.getvalue()})
+    atomic_write_many(files)
+    return list(files)
+
+
 def _stance_starts(offset: float, params: TrajectoryParams, seconds: float) -> list[float]:
     """Start times (s into the walk) of a leg's commanded stances that lie wholly inside ``seconds``;
     ``offset`` is the leg's phase offset, s (its lift-offs are at ``offset + k·T``)."""
@@ -728,6 +848,105 @@ def rolling_sweep_mm(robot: Robot, plan: WalkPlan) -> float:
     return float(np.mean(sweeps)) if sweeps else float("nan")
 
 
+@dataclass(frozen=True)
+class _Walk:
+    """The walk part of one run's sensor data, and what every per-leg measure needs."""
+
+    sd: np.ndarray  #: sensor rows of the walk (after the settle time), one per physics step
+    lay: SensorLayout
+    h: float  #: physics step, s
+    tm: np.ndarray  #: middle of each step, s from the start of the walk
+    seconds: float
+    params: TrajectoryParams
+    gait: Gait
+    weight_n: float
+    foot_radius_mm: float
+    terrain: Terrain
+
+
+def _leg_figures(w: _Walk, i: int, name: str) -> tuple[LegFigures, list[Step], dict[str, Any]]:
+    """One leg's figures and stances, and its raw series (contact, swing force, foot bottom, scuff)."""
+    lay, h, p = w.lay, w.h, w.params
+    r = w.foot_radius_mm * MM
+    v = w.sd[:, lay.foot_vel[i]:lay.foot_vel[i] + 3]
+    om = w.sd[:, lay.foot_angvel[i]:lay.foot_angvel[i] + 3]
+    sx, sy = v[:, 0] - r * om[:, 1], v[:, 1] + r * om[:, 0]  # material point at the floor, v + w x (-r z)
+    force = w.sd[:, lay.foot_touch[i]]
+    contact = force > CONTACT_THRESHOLD_N
+    slid = np.hypot(sx, sy) * h / MM  # mm slid during each step
+    offset = w.gait.offset(name) * p.period
+    local = leg_times(w.tm, w.gait.offset(name), p.period)
+    swing = local < p.t_swing
+    foot = w.sd[:, lay.foot_pos[i]:lay.foot_pos[i] + 3] / MM
+    bottom = foot[:, 2] - w.foot_radius_mm - w.terrain.ground_height_mm(foot[:, 0], foot[:, 1])
+    cycle = np.floor((w.tm - offset) / p.period).astype(np.int64)
+    lo, hi = MID_SWING
+    mid = swing & (local >= lo * p.t_swing) & (local < hi * p.t_swing)
+    apex, loads, peaks, swing_slip = [], [], [], []
+    for c in np.unique(cycle[swing]):
+        c0 = offset + c * p.period
+        if c0 < 0 or c0 + p.t_swing > w.seconds + 1e-9:
+            continue  # only complete swings
+        sel, msel = swing & (cycle == c), mid & (cycle == c)
+        apex.append(float(bottom[sel].max()))
+        loads.append(float(force[msel].mean()) / w.weight_n if msel.any() else 0.0)
+        peaks.append(float(force[msel].max()) / w.weight_n if msel.any() else 0.0)
+        swing_slip.append(float(slid[sel & contact].sum()))
+    steps = []
+    for start in _stance_starts(offset, p, w.seconds):
+        sel = (w.tm >= start) & (w.tm < start + p.t_stance)
+        c = sel & contact
+        dx, dy = float(sx[c].sum() * h / MM), float(sy[c].sum() * h / MM)
+        steps.append(Step(name, round(start, 9), float(slid[c].sum()), math.hypot(dx, dy),
+                          float(c.sum() / max(1, int(sel.sum())))))
+    nan = float("nan")
+    stance_slip = float(np.mean([s.slip_mm for s in steps])) if steps else nan
+    swing_mean = float(np.mean(swing_slip)) if swing_slip else nan
+    figures = LegFigures(
+        leg=name, swings=len(apex),
+        apex_clearance_mm=min(apex) if apex else nan,
+        apex_clearance_median_mm=float(np.median(apex)) if apex else nan,
+        mid_swing_load=max(loads) if loads else nan,
+        mid_swing_peak_load=max(peaks) if peaks else nan,
+        swing_contact_fraction=float((contact & swing).sum() / max(1, int(swing.sum()))),
+        swing_slip_mm=swing_mean, stance_slip_mm=stance_slip, slip_per_step_mm=swing_mean + stance_slip,
+    )
+    raw = {"contact": contact, "swing_force": np.where(swing, force, 0.0), "bottom": bottom,
+           "scuff": float(slid[contact & swing].sum())}
+    return figures, steps, raw
+
+
+def motor_limit_nm(motor: Motor, rpm: np.ndarray) -> np.ndarray:
+    """The motor's torque limit at speed ``rpm`` (N·m): flat to ``corner_rpm``, then ``corner/speed``,
+    zero beyond ``max_rpm`` (an assumed stepper pull-out curve, robot file ``motors.*``)."""
+    rpm = np.abs(np.asarray(rpm, dtype=float))
+    limit = motor.pullout_torque_nm * np.minimum(1.0, motor.corner_rpm / np.maximum(rpm, 1e-12))
+    return np.where(rpm > motor.max_rpm, 0.0, limit)
+
+
+def _motor_figures(robot: Robot, w: _Walk) -> tuple[MotorFigures, ...]:
+    """Crank-side demand of every motor: joint torques and speeds through the linkage (virtual work)."""
+    from .kinematics import crank_jacobian
+
+    out = []
+    q, qd, tau = (w.sd[:, list(ix)] for ix in (w.lay.joint_q, w.lay.joint_qdot, w.lay.joint_tau))
+    for i, leg in enumerate(robot.legs):
+        j11, _, j21, j22 = crank_jacobian(q[:, 2 * i], q[:, 2 * i + 1], robot.linkage, robot.leg)
+        w_h, w_k = j11 * qd[:, 2 * i], j21 * qd[:, 2 * i] + j22 * qd[:, 2 * i + 1]
+        # tau_joint = J^T tau_crank with J = [[j11, 0], [j21, j22]]: solve the triangular system
+        t_k = tau[:, 2 * i + 1] / j22
+        t_h = (tau[:, 2 * i] - j21 * t_k) / j11
+        for m, speed, torque in ((leg.hip, w_h, t_h), (leg.knee, w_k, t_k)):
+            rpm = np.abs(speed) * m.gear * 60.0 / (2.0 * math.pi)
+            demand = np.abs(torque) / m.gear
+            limit = motor_limit_nm(m, rpm)
+            ratio = np.where(limit > 0, demand / np.maximum(limit, 1e-300), np.inf)
+            over = demand > limit
+            out.append(MotorFigures(m.name, float(demand.max()), float(rpm.max()), float(ratio.max()),
+                                    float(over.sum() * w.h), bool(over.any())))
+    return tuple(out)
+
+
 def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, steps_per_tick: int, mu: float,
              options: PhysicsOptions = DEFAULT_OPTIONS, series_dt: float = 0.01) -> PhysicsResult:
     """Figures of one walk from its sensor data (one row per physics step)."""
@@ -741,58 +960,26 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
     bx = (walk[:, lay.body_pos] - x0) / MM
     bz = walk[:, lay.body_pos + 2] / MM
     roll, pitch = roll_pitch_deg(walk[:, lay.body_quat:lay.body_quat + 4])
-    fell = (bz < fell_height_mm(robot)) | (np.abs(roll) > FELL_TILT_DEG) | (np.abs(pitch) > FELL_TILT_DEG)
-
+    fell = bool(((bz < fell_height_mm(robot)) | (np.abs(roll) > FELL_TILT_DEG) | (np.abs(pitch) > FELL_TILT_DEG)).any())
     walk_cmd = np.repeat(plan.commands[plan.settle_ticks:], steps_per_tick, axis=0)
     tracking = float(np.degrees(np.abs(walk[:, list(lay.joint_q)] - walk_cmd).max()))
 
-    period, tsw, tst = params.period, params.t_swing, params.t_stance
-    r = ph.foot_radius_mm * MM
-    tm = t - h / 2  # middle of each step
-    steps: list[Step] = []
-    scuff_total = 0.0
-    terrain = options.terrain
     weight = robot.body.mass_kg * GRAVITY
+    w = _Walk(walk, lay, h, t - h / 2, seconds, params, gait, weight, ph.foot_radius_mm, options.terrain)
+    legs, steps = [], []
     in_contact = np.zeros(n, dtype=np.int64)
-    swing_load = np.zeros(n)
-    swing_peak, swing_contact, swing_time = 0.0, 0, 0
-    sink = 0.0
-    clearances: list[float] = []
+    swing_peak, sink, scuff_total = 0.0, 0.0, 0.0
     for i, leg in enumerate(robot.legs):
-        v = walk[:, lay.foot_vel[i]:lay.foot_vel[i] + 3]
-        w = walk[:, lay.foot_angvel[i]:lay.foot_angvel[i] + 3]
-        sx = v[:, 0] - r * w[:, 1]  # velocity of the material point at the floor, v + w x (-r z)
-        sy = v[:, 1] + r * w[:, 0]
-        force = walk[:, lay.foot_touch[i]]
-        contact = force > CONTACT_THRESHOLD_N
-        in_contact += contact
-        slid = np.hypot(sx, sy) * h / MM  # mm slid during each step
-        offset = gait.offset(leg.name) * period
-        stance = leg_times(tm, gait.offset(leg.name), period) >= tsw
-        scuff_total += float(slid[contact & ~stance].sum())
-        swing = ~stance
-        swing_load += np.where(swing, force, 0.0)
-        if swing.any():
-            swing_peak = max(swing_peak, float(force[swing].max()))
-        swing_contact += int((contact & swing).sum())
-        swing_time += int(swing.sum())
-        foot = walk[:, lay.foot_pos[i]:lay.foot_pos[i] + 3] / MM
-        bottom = foot[:, 2] - ph.foot_radius_mm - terrain.ground_height_mm(foot[:, 0], foot[:, 1])
-        sink = max(sink, float(-bottom.min()))
-        cycle = np.floor((tm - offset) / period).astype(np.int64)
-        for c in np.unique(cycle[swing]):
-            sel = swing & (cycle == c)
-            # only complete swings: the walk covers the whole swing of this cycle
-            c0 = offset + c * period
-            if c0 >= 0 and c0 + tsw <= seconds + 1e-9:
-                clearances.append(float(bottom[sel].max()))
-        for start in _stance_starts(offset, params, seconds):
-            sel = (tm >= start) & (tm < start + tst)
-            c = sel & contact
-            dx, dy = float(sx[c].sum() * h / MM), float(sy[c].sum() * h / MM)
-            steps.append(Step(leg.name, round(start, 9), float(slid[c].sum()), math.hypot(dx, dy),
-                              float(c.sum() / max(1, int(sel.sum())))))
+        figures, leg_steps, raw = _leg_figures(w, i, leg.name)
+        legs.append(figures)
+        steps += leg_steps
+        in_contact += raw["contact"]
+        swing_peak = max(swing_peak, float(raw["swing_force"].max()))
+        sink = max(sink, float(-raw["bottom"].min()))
+        scuff_total += raw["scuff"]
     steps.sort(key=lambda s: (s.start_s, s.leg))
+    motors = _motor_figures(robot, w)
+    reasons = walk_verdict(tuple(legs), params.lift, fell)
     every = max(1, int(round(series_dt / h)))
     slips = [s.slip_mm for s in steps]
     nets = [s.net_slip_mm for s in steps]
@@ -801,31 +988,33 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
     energy = float(np.abs(tau * q_dot).sum() * h)
     disp_m = float(bx[-1]) * MM
     sweep = rolling_sweep_mm(robot, plan)
-    predicted_rolling = sweep / tst * seconds
+    predicted_rolling = sweep / params.t_stance * seconds
     support = np.bincount(in_contact, minlength=len(robot.legs) + 1)[: len(robot.legs) + 1] / max(1, n)
+    nan = float("nan")
+    per_step = [leg.slip_per_step_mm for leg in legs if math.isfinite(leg.slip_per_step_mm)]
     return PhysicsResult(
         trajectory=plan.kind,
         seconds=float(seconds),
         displacement_mm=float(bx[-1]),
-        predicted_no_slip_mm=float(params.step / (params.duty * period) * seconds),
+        predicted_no_slip_mm=float(params.step / (params.duty * params.period) * seconds),
         paper_mm=float(50.0 * seconds),
-        mean_slip_mm_per_step=float(np.mean(slips)) if slips else float("nan"),
+        mean_slip_mm_per_step=float(np.mean(slips)) if slips else nan,
         body_height_range_mm=float(bz.max() - bz.min()),
         pitch_range_deg=float(pitch.max() - pitch.min()),
         roll_range_deg=float(roll.max() - roll.min()),
-        fell=bool(fell.any()),
+        fell=fell,
         friction=mu,
         gait=gait.name,
-        mean_net_slip_mm_per_step=float(np.mean(nets)) if nets else float("nan"),
-        scuff_mm_per_cycle=float(scuff_total / (len(robot.legs) * seconds / period)),
+        mean_net_slip_mm_per_step=float(np.mean(nets)) if nets else nan,
+        scuff_mm_per_cycle=float(scuff_total / (len(robot.legs) * seconds / params.period)),
         body_height_mean_mm=float(bz.mean()),
         max_tracking_error_deg=tracking,
         predicted_rolling_mm=float(predicted_rolling),
-        shortfall=float(1.0 - bx[-1] / predicted_rolling) if predicted_rolling > 0 else float("nan"),
-        swing_load_mean=float(swing_load.mean() / weight),
+        shortfall=float(1.0 - bx[-1] / predicted_rolling) if predicted_rolling > 0 else nan,
+        total_slip_mm_per_step=float(np.mean(per_step)) if per_step else nan,
+        worst_mid_swing_load=max((leg.mid_swing_load for leg in legs), default=nan),
+        worst_apex_clearance_mm=min((leg.apex_clearance_mm for leg in legs), default=nan),
         swing_load_peak_n=swing_peak,
-        swing_contact_fraction=float(swing_contact / max(1, swing_time)),
-        swing_clearance_mm=float(np.median(clearances)) if clearances else float("nan"),
         support_pattern=tuple(float(v) for v in support),
         energy_j=energy,
         energy_per_m_j=energy / disp_m if disp_m > 0 else float("inf"),
@@ -836,6 +1025,13 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
         drive=get_drive(options.drive).name,
         terrain=options.terrain.spec,
         timestep_s=float(h),
+        body=options.body,
+        lift_mm=float(params.lift),
+        valid=not reasons,
+        invalid_reasons=reasons,
+        lost_steps=any(m.lost_steps for m in motors),
+        legs=tuple(legs),
+        motors=motors,
         steps=tuple(steps),
         time_s=np.concatenate([[0.0], t[every - 1::every]]),
         displacement_series_mm=np.concatenate([[0.0], bx[every - 1::every]]),
@@ -851,9 +1047,11 @@ class Perturbation:
     """One declared change of the model: a name and what it changes (``None`` = unchanged).
 
     ``friction`` replaces the friction in force; ``gain_scale`` multiplies kp and kv;
-    ``mass_scale`` the body box's mass and so its inertia (legs unchanged); ``com_mm`` shifts the
-    centre of mass forward; ``timestep_scale`` multiplies the time step;
-    ``contact_scale`` the contact time constant; ``settle_s`` replaces the settle time.
+    ``mass_scale`` the body box's mass and so its inertia (legs unchanged); ``inertia_scale`` the
+    body box's inertia alone; ``com_mm`` shifts its centre of mass forward and ``com_z_mm`` up;
+    ``timestep_scale`` multiplies the time step; ``contact_scale`` the contact time constant;
+    ``settle_s`` replaces the settle time.  The body changes act on the model only: the program
+    (and its stance placement) is the one generated for the nominal robot.
     """
 
     name: str
@@ -861,6 +1059,8 @@ class Perturbation:
     gain_scale: float = 1.0
     mass_scale: float = 1.0
     com_mm: float = 0.0
+    com_z_mm: float = 0.0
+    inertia_scale: float = 1.0
     timestep_scale: float = 1.0
     contact_scale: float = 1.0
     settle_s: float | None = None
@@ -879,14 +1079,13 @@ class Perturbation:
             opts = replace(opts, timestep_s=sim.timestep_s * self.timestep_scale)
         if self.contact_scale != 1.0:
             opts = replace(opts, contact=replace(opts.contact, timeconst_s=opts.contact.timeconst_s * self.contact_scale))
-        r = robot
-        if self.mass_scale != 1.0:
-            legs = len(robot.legs) * (robot.physics.thigh_mass_kg + robot.physics.shank_mass_kg)
-            box = robot.body.mass_kg - legs
-            r = replace(r, body=replace(r.body, mass_kg=legs + box * self.mass_scale))
-        if self.com_mm:
-            r = replace(r, physics=replace(r.physics, com_offset_mm=r.physics.com_offset_mm + self.com_mm))
-        return r, opts
+        b = robot.body
+        legs = len(robot.legs) * (robot.physics.thigh_mass_kg + robot.physics.shank_mass_kg)
+        k = self.mass_scale * self.inertia_scale
+        b = replace(b, mass_kg=legs + (b.mass_kg - legs) * self.mass_scale, com_x_mm=b.com_x_mm + self.com_mm,
+                    com_z_mm=b.com_z_mm + self.com_z_mm, ixx_kgm2=b.ixx_kgm2 * k, iyy_kgm2=b.iyy_kgm2 * k,
+                    izz_kgm2=b.izz_kgm2 * k)
+        return replace(robot, body=b), opts
 
 
 #: The declared set of perturbations every verdict is stated over (one factor at a time, about the nominal run).
@@ -894,12 +1093,19 @@ PERTURBATIONS: tuple[Perturbation, ...] = (
     Perturbation("nominal"),
     Perturbation("friction 0.6", friction=0.6),
     Perturbation("friction 1.0", friction=1.0),
+    Perturbation("friction 1.2", friction=1.2),
     Perturbation("gains x0.5", gain_scale=0.5),
     Perturbation("gains x2", gain_scale=2.0),
     Perturbation("body mass -10%", mass_scale=0.9),
     Perturbation("body mass +10%", mass_scale=1.1),
     Perturbation("com -20 mm", com_mm=-20.0),
     Perturbation("com +20 mm", com_mm=20.0),
+    Perturbation("com 50 mm lower", com_z_mm=-50.0),
+    Perturbation("com 50 mm higher", com_z_mm=50.0),
+    Perturbation("inertia x0.5", inertia_scale=0.5),
+    Perturbation("inertia x1.5", inertia_scale=1.5),
+    Perturbation("inertia x3", inertia_scale=3.0),
+    Perturbation("friction 1.5", friction=1.5),
     Perturbation("time step /2", timestep_scale=0.5),
     Perturbation("contact softer x2", contact_scale=2.0),
     Perturbation("contact stiffer x0.5", contact_scale=0.5),
@@ -935,7 +1141,8 @@ def run_perturbed(
     for k, pert in enumerate(perturbations):
         r, o = pert.apply(robot, opts)
         settle = settle_s if pert.settle_s is None else pert.settle_s
-        plans = [plan_walk(r, kind, params, gait, seconds, settle_s=settle) for kind, params in entries]
+        # the program is the nominal robot's; the perturbed body, drive and contact are the model's
+        plans = [plan_walk(robot, kind, params, gait, seconds, settle_s=settle) for kind, params in entries]
         if progress is not None:
             progress(f"perturbation {k + 1}/{len(perturbations)}: {pert.name}")
         out[pert.name] = walk_plans(r, plans, pert.friction if pert.friction is not None else friction,
@@ -955,11 +1162,13 @@ def spread(runs: dict[str, list[PhysicsResult]], key: str) -> list[tuple[float, 
 
 
 def rank_counts(runs: dict[str, list[PhysicsResult]], key: str) -> list[int]:
-    """Per kind: in how many perturbed runs it had the lowest ``key`` (ties: the first)."""
+    """Per kind: in how many perturbed runs it had the lowest ``key`` among the walks that walk as planned
+    (ties: the first; a run in which no walk is valid counts for nobody)."""
     counts = [0] * len(next(iter(runs.values())))
     for results in runs.values():
-        vals = [float(getattr(r, key)) for r in results]
-        counts[int(np.nanargmin(vals))] += 1
+        vals = [float(getattr(r, key)) if r.valid else float("nan") for r in results]
+        if not all(math.isnan(v) for v in vals):
+            counts[int(np.nanargmin(vals))] += 1
     return counts
 
 
@@ -980,17 +1189,18 @@ def perturbed_json(runs: dict[str, list[PhysicsResult]]) -> str:
 SPREAD_ROWS: tuple[tuple[str, str], ...] = (
     ("displacement_mm", "displacement, mm"),
     ("shortfall", "shortfall vs rolling no-slip"),
-    ("mean_slip_mm_per_step", "slip per step (path), mm"),
+    ("mean_slip_mm_per_step", "stance slip per step, mm"),
+    ("total_slip_mm_per_step", "total slip per step, mm"),
     ("mean_net_slip_mm_per_step", "slip per step (net), mm"),
     ("cost_of_transport", "cost of transport"),
     ("energy_per_m_j", "energy per metre, J/m"),
     ("peak_roll_deg", "peak |roll|, deg"),
     ("peak_pitch_deg", "peak |pitch|, deg"),
-    ("swing_load_mean", "swing-foot load / weight"),
-    ("swing_clearance_mm", "swing clearance, mm"),
+    ("worst_mid_swing_load", "worst leg mid-swing load / weight"),
+    ("worst_apex_clearance_mm", "worst leg apex clearance, mm"),
     ("fell", "fell (runs)"),
+    ("valid", "walks as planned (runs)"),
 )
-
 
 def format_spread(runs: dict[str, list[PhysicsResult]], labels: list[str] | None = None) -> str:
     """Text table: per measure and kind ``nominal [min .. max]`` over the perturbed runs, then the runs."""
@@ -1003,15 +1213,19 @@ def format_spread(runs: dict[str, list[PhysicsResult]], labels: list[str] | None
              f"drive {first[0].drive}, terrain {first[0].terrain}",
              " " * width + "".join(f"{lab:>{col}}" for lab in labels)]
     for key, label in SPREAD_ROWS:
-        if key == "fell":
-            cells = [f"{sum(bool(runs[n][i].fell) for n in names)}/{len(names)}" for i in range(len(first))]
+        if key in ("fell", "valid"):
+            cells = [f"{sum(bool(getattr(runs[n][i], key)) for n in names)}/{len(names)}" for i in range(len(first))]
         else:
             cells = [f"{nom:.3g} [{lo:.3g} .. {hi:.3g}]" for nom, lo, _, hi in spread(runs, key)]
         lines.append(f"{label:<{width}}" + "".join(f"{c:>{col}}" for c in cells))
-    for key, label in (("mean_slip_mm_per_step", "least path slip"), ("cost_of_transport", "least energy")):
+    for key, label in (("total_slip_mm_per_step", "least total slip"), ("cost_of_transport", "least energy")):
         counts = rank_counts(runs, key)
-        lines.append(f"{label + ' (runs)':<{width}}" + "".join(f"{f'{c}/{len(names)}':>{col}}" for c in counts))
-    lines += ["", "perturbations (one at a time about the nominal run): " + ", ".join(names)]
+        lines.append(f"{label + ' (valid runs)':<{width}}" + "".join(f"{f'{c}/{len(names)}':>{col}}" for c in counts))
+    none = [n for n in names if not any(r.valid for r in runs[n])]
+    lines += ["", "perturbations (one at a time about the nominal run): " + ", ".join(names),
+              "rankings count only walks that walk as planned (swing feet unloaded and clear; see docs/physics.md)"]
+    if none:
+        lines.append(f"no trajectory walks as planned under: {', '.join(none)}")
     return "\n".join(lines) + "\n"
 
 
@@ -1019,18 +1233,19 @@ def format_spread(runs: dict[str, list[PhysicsResult]], labels: list[str] | None
 
 #: Rows of :func:`format_table`: (PhysicsResult field, label).
 TABLE_ROWS: tuple[tuple[str, str], ...] = (
+    ("valid", "walks as planned"),
     ("displacement_mm", "displacement, mm"),
     ("predicted_no_slip_mm", "no-slip S/(duty*T)*t, mm"),
     ("paper_mm", "paper 50 mm/s * t, mm"),
-    ("mean_slip_mm_per_step", "slip per step (path), mm"),
+    ("mean_slip_mm_per_step", "stance slip per step, mm"),
+    ("total_slip_mm_per_step", "total slip per step, mm"),
     ("mean_net_slip_mm_per_step", "slip per step (net), mm"),
     ("predicted_rolling_mm", "no-slip, rolling foot, mm"),
     ("shortfall", "shortfall vs rolling no-slip"),
     ("scuff_mm_per_cycle", "swing scuff per foot-cycle, mm"),
-    ("swing_load_mean", "swing-foot load / weight"),
+    ("worst_mid_swing_load", "worst leg mid-swing load / weight"),
+    ("worst_apex_clearance_mm", "worst leg apex clearance, mm"),
     ("swing_load_peak_n", "swing-foot peak load, N"),
-    ("swing_contact_fraction", "swing time in contact"),
-    ("swing_clearance_mm", "swing clearance, mm"),
     ("support_pattern", "support 0/1/2/3/4 feet"),
     ("cost_of_transport", "cost of transport"),
     ("energy_per_m_j", "energy per metre, J/m"),
@@ -1041,9 +1256,21 @@ TABLE_ROWS: tuple[tuple[str, str], ...] = (
     ("pitch_range_deg", "pitch range, deg"),
     ("roll_range_deg", "roll range, deg"),
     ("max_tracking_error_deg", "max joint tracking error, deg"),
+    ("lost_steps", "motor demand over its limit"),
     ("fell", "fell"),
 )
 
+#: Rows of the per-leg block of :func:`format_table`: (LegFigures field, label).
+LEG_ROWS: tuple[tuple[str, str], ...] = (
+    ("apex_clearance_mm", "apex clearance (lowest), mm"),
+    ("apex_clearance_median_mm", "apex clearance (median), mm"),
+    ("mid_swing_load", "mid-swing load / weight"),
+    ("mid_swing_peak_load", "mid-swing peak load / weight"),
+    ("swing_contact_fraction", "swing time in contact"),
+    ("swing_slip_mm", "swing slip per swing, mm"),
+    ("stance_slip_mm", "stance slip per stance, mm"),
+    ("slip_per_step_mm", "total slip per step, mm"),
+)
 
 def _cell(value: Any) -> str:
     if isinstance(value, bool):
@@ -1064,13 +1291,57 @@ def format_table(results: list[PhysicsResult], params: TrajectoryParams | None =
             f"terrain {first.terrain}, step {first.timestep_s * 1e3:g} ms")
     if params is not None:
         head += f", S={params.step:g} mm, H={params.lift:g} mm, T={params.period:g} s, duty {params.duty:g}"
-    width = max(len(label) for _, label in TABLE_ROWS)
+    if first.body != "free":
+        head += f" -- LEVEL RIG: body rotations locked ({first.body}), not a free walk"
+    width = max(len(label) for _, label in TABLE_ROWS + LEG_ROWS) + 4
     lines = [head, " " * width + "".join(f"{r.trajectory:>14}" for r in results)]
     for key, label in TABLE_ROWS:
         lines.append(f"{label:<{width}}" + "".join(f"{_cell(getattr(r, key)):>14}" for r in results))
+    for i, leg in enumerate(first.legs):
+        lines += ["", f"leg {leg.leg}:"]
+        for key, label in LEG_ROWS:
+            lines.append(f"  {label:<{width - 2}}" + "".join(f"{_cell(getattr(r.legs[i], key)):>14}" for r in results))
+    lines += _verdict_lines(results) + _motor_lines(results)
     lines += ["", "assumptions in force (not in the paper):"]
     lines += [f"  {k} = {v}" for k, v in first.assumptions]
     return "\n".join(lines) + "\n"
+
+
+def _verdict_lines(results: list[PhysicsResult]) -> list[str]:
+    """Per walk: walks as planned, or why not (the gate of :func:`walk_verdict`)."""
+    out = ["", f"gait-validity gate: a swing foot may carry at most {100 * GATE_MID_SWING_LOAD:g} % of the weight in "
+               f"mid-swing and must clear at least {GATE_CLEARANCE_FRACTION:g} x the commanded lift"]
+    for r in results:
+        if r.valid:
+            out.append(f"  {r.trajectory}: walks as planned")
+        else:
+            out.append(f"  {r.trajectory}: DOES NOT WALK AS PLANNED: " + "; ".join(r.invalid_reasons))
+    return out
+
+
+def _motor_lines(results: list[PhysicsResult]) -> list[str]:
+    """Per walk: the motors whose crank-side demand broke their torque-speed limit, and the peaks."""
+    out = ["", "drive at the crank (motor side; limits are the robot file's assumed motors.pullout_torque_nm, "
+               "corner_rpm, max_rpm):"]
+    for r in results:
+        if not r.motors:
+            continue
+        worst = max(r.motors, key=lambda m: m.worst_ratio)
+        over = [m for m in r.motors if m.lost_steps]
+        text = (f"  {r.trajectory}: peak {max(m.peak_torque_nm for m in r.motors):.2f} N*m, "
+                f"{max(m.peak_rpm for m in r.motors):.0f} rpm; worst {worst.motor} at {worst.worst_ratio:.2f} x its limit")
+        if over:
+            text += "; STEPS LOST on " + ", ".join(f"{m.motor} ({m.over_s * 1e3:.0f} ms over)" for m in over)
+        out.append(text)
+    return out
+
+
+def verdict_message(results: list[PhysicsResult]) -> str | None:
+    """One line naming every walk that does not walk as planned (None when all do)."""
+    bad = [r for r in results if not r.valid]
+    if not bad:
+        return None
+    return "does not walk as planned: " + " | ".join(f"{r.trajectory}: {'; '.join(r.invalid_reasons)}" for r in bad)
 
 
 def results_json(results: list[PhysicsResult]) -> str:

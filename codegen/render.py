@@ -23,16 +23,16 @@ import numpy as np
 from . import __version__
 from .banner import REFUSED_PREFIX, RELEASED_LINE, banner_line
 from .controller_model import AxisUse, ControllerModel, ProgramRequirements
-from .errors import ParameterError
-from .gait import Gait
+from .errors import ParameterError, UnreachableError
+from .gait import Gait, PlacedTrajectory, place
 from .modbus_map import DEFAULT_MAP, ModbusMap
 from .pulses import (
     VIOLATION_KINDS, PulseTable, Violation, axis_peaks, build_pulse_table, check_table, raise_on_violations,
-    rest_pulses,
+    rest_pulses, with_lift_hint,
 )
 from .robot import LEG_NAMES, PULSE_ATYPES, Motor, Robot
 from .templating import fmt_number, render
-from .trajectory import TrajectoryParams, make
+from .trajectory import Trajectory, TrajectoryParams, make
 
 #: Template name (CLI ``--template``) to file under ``templates/``.
 TEMPLATES: dict[str, str] = {
@@ -243,6 +243,144 @@ def _single_leg_gait(duty: float) -> Gait:
     return Gait("single-leg", (0.0, 0.0, 0.0, 0.0), duty, "one leg, starting at lift-off")
 
 
+def _check_generate_args(template: str, cycles: int, leg: str) -> None:
+    if template not in TEMPLATES:
+        raise ParameterError(f"template must be one of {', '.join(TEMPLATES)}, got {template!r}")
+    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 0:
+        raise ParameterError(f"cycles must be an integer >= 0 (0 = until the stop input), got {cycles!r}")
+    if leg not in LEG_NAMES:
+        raise ParameterError(f"leg must be one of {', '.join(LEG_NAMES)}, got {leg!r}")
+
+
+def _played_table(robot: Robot, trajectory: Trajectory, play_gait: Gait, dt: float, template: str,
+                  leg: str) -> PulseTable:
+    """The pulse table the program plays: every axis, or the single leg's two."""
+    full = build_pulse_table(robot, trajectory, play_gait, dt)
+    if template != "single-leg":
+        return full
+    lg = robot.leg_by_name(leg)
+    return full.select((lg.hip.axis, lg.knee.axis))
+
+
+def _placement_line(robot: Robot, trajectory: PlacedTrajectory) -> str:
+    """The header's stance-placement line (balance by design, :func:`codegen.gait.stance_shift_mm`)."""
+    p = trajectory.params
+    if trajectory.shift_mm == 0.0 and robot.gait.stance_centre_mm + robot.body.com_x_mm != p.step / 2:
+        return "stance placement: none (the single-leg experiment plays the paper's path from the rest foot)"
+    lo, hi = trajectory.shift_mm, trajectory.shift_mm + p.step
+    return (f"stance placement: stroke centre {fmt_number(robot.gait.stance_centre_mm)} mm from the centre of mass "
+            f"(gait.stance_centre_mm; body.com_x_mm = {fmt_number(robot.body.com_x_mm)}), foot path shifted "
+            f"{fmt_number(round(trajectory.shift_mm, 9))} mm: stance from x = {fmt_number(round(hi, 9))} to "
+            f"{fmt_number(round(lo, 9))} mm from the hip")
+
+
+def _header_values(robot: Robot, kind: str, params: TrajectoryParams, trajectory: PlacedTrajectory, gait: Gait,
+                   play_gait: Gait, template: str, leg: str) -> dict[str, Any]:
+    """What the header says about the inputs: trajectory, gait, placement, robot, assumed settings."""
+    gait_text = gait.name if template != "single-leg" else (
+        f"{play_gait.name} (leg {leg} at phase 0, duty {fmt_number(params.duty)})")
+    return {
+        "version": __version__,
+        "template_file": TEMPLATES[template],
+        "template_name": template,
+        "trajectory": kind,
+        "trajectory_label": trajectory.label,
+        "params": [(k, fmt_number(v), _UNITS.get(k, "")) for k, v in asdict(params).items()],
+        "gait": gait_text,
+        "gait_offsets": ", ".join(f"{name} {fmt_number(o)}" for name, o in zip(LEG_NAMES, play_gait.offsets)),
+        "gait_duty": fmt_number(params.duty),  # the duty in force (--duty may override the gait's default)
+        "placement": _placement_line(robot, trajectory),
+        "robot_name": comment_safe(robot.name),
+        "leg": leg,
+        "assumed": [(comment_safe(k), _fmt_value(v)) for k, v in robot.assumed_settings()],
+        "controller_lines": _controller_lines(robot),
+    }
+
+
+def _wiring_values(robot: Robot, motors: list[Motor], template: str, modbus: ModbusMap) -> dict[str, Any]:
+    """Axis wiring, EtherCAT bus and the start flag."""
+    ctl = robot.controller
+    bus_motors = [m for m in motors if m.on_bus]
+    n_local = sum(1 for m in motors if m.atype in PULSE_ATYPES)
+    n_virtual = len(motors) - n_local - len(bus_motors)
+    return {
+        "axis_wiring": [(m.axis, m.name, m.direction, _wiring_text(m)) for m in motors],
+        "wiring_summary": f"{n_local} local pulse axes, {len(bus_motors)} EtherCAT drives"
+                          + (f", {n_virtual} virtual" if n_virtual else ""),
+        "wiring_assumed": ", ".join(robot.assumed_wiring()),
+        "start_flag_reg": ctl.start_flag_reg,
+        "start_flag_assumed": "controller.start_flag_reg" in robot.assumed,
+        "released_line": RELEASED_LINE,
+        "refused_prefix": REFUSED_PREFIX,
+        "bus_nodes": robot.bus_nodes,
+        "bus_axes": [(m.axis, m.name, m.atype, m.bus_node, bus_address(m)) for m in bus_motors],
+        "bus_axis_list": ", ".join(str(m.axis) for m in bus_motors),
+        "bus_refuse_extra": (f"MODBUS_REG({modbus.status_reg}) = {modbus.status_refused}"
+                             if template == "player" else ""),
+    }
+
+
+def _table_values(robot: Robot, table: PulseTable, motors: list[Motor], table_sha: str,
+                  tline: list[str]) -> dict[str, Any]:
+    """The pulse table, its TABLE lines and the axis setup lists."""
+    ctl = robot.controller
+    n = len(table.axes)
+    rest_all = dict(zip((m.axis for m in robot.motors), rest_pulses(robot).tolist()))
+    return {
+        "sha256": table_sha,
+        "rows": table.rows,
+        "segments": table.rows - 1,
+        "n_axes": n,
+        "dt_ticks": table.dt_ticks,
+        "dt": fmt_number(table.dt),
+        "servo_period": fmt_number(table.servo_period),
+        "base": ",".join(str(a) for a in table.axes),
+        "atype": ",".join(str(m.atype) for m in motors),
+        "units": ",".join(["1"] * n),
+        "speed": ",".join([basic_number(ctl.approach_speed)] * n),
+        "accel": ",".join([basic_number(ctl.approach_accel)] * n),
+        "rest": ",".join(str(rest_all[a]) for a in table.axes),
+        "first_row": ",".join(str(int(v)) for v in table.positions[0]),
+        "table_start": ctl.table_start,
+        "table_end": ctl.table_start + table.positions.size - 1,
+        "table_lines": tline,
+        "table_line_chars": ctl.table_line_chars,
+        "table_args": ", ".join(["TABLE(zc_i)"] + [f"TABLE(zc_i + {c})" for c in range(1, n)]),
+    }
+
+
+def _run_values(robot: Robot, cycles: int, allow_violations: bool,
+                violations: tuple[Violation, ...]) -> dict[str, Any]:
+    """Cycles, inputs and outputs, tasks, and the --allow-violations warning."""
+    ctl = robot.controller
+    return {
+        "cycles": cycles,
+        "allow_violations": allow_violations,
+        "violations": [comment_safe(v.message) for v in violations],
+        "estop_input": ctl.estop_input,
+        "stop_input": ctl.stop_input,
+        "running_output": ctl.running_output,
+        "estop_active": ESTOP_ACTIVE,
+        "stop_active": STOP_ACTIVE,
+        "stop_inactive": "OFF" if STOP_ACTIVE == "ON" else "ON",
+        "main_task": MAIN_TASK,
+        "watch_task": WATCH_TASK,
+        "motion_buffer": ctl.motion_buffer,
+    }
+
+
+def _player_values(modbus: ModbusMap, table: PulseTable) -> dict[str, Any]:
+    """The Modbus player's register map and argument lists."""
+    n = len(table.axes)
+    return {
+        "modbus": modbus.as_template_vars(),
+        "row0_args": ", ".join(f"MODBUS_LONG({modbus.address(0, c, n)})" for c in range(n)),
+        "long_args": ", ".join(["MODBUS_LONG(zc_i)"] + [f"MODBUS_LONG(zc_i + {2 * c})" for c in range(1, n)]),
+        "row_stride": 2 * n,
+        "registers_needed": modbus.registers_needed(table.rows, n),
+    }
+
+
 def generate(
     robot: Robot,
     kind: str,
@@ -264,21 +402,13 @@ def generate(
     (the default) a broken limit raises :class:`~codegen.errors.ViolationError`
     unless ``allow_violations``; ``strict=False`` returns the program with its
     violations (``--dry-run`` shows them, then calls :meth:`GeneratedProgram.check_allowed`).
+    The feet play the trajectory placed on the robot (:func:`codegen.gait.place`).
     """
-    if template not in TEMPLATES:
-        raise ParameterError(f"template must be one of {', '.join(TEMPLATES)}, got {template!r}")
-    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 0:
-        raise ParameterError(f"cycles must be an integer >= 0 (0 = until the stop input), got {cycles!r}")
-    if leg not in LEG_NAMES:
-        raise ParameterError(f"leg must be one of {', '.join(LEG_NAMES)}, got {leg!r}")
-    trajectory = make(kind, params)
+    _check_generate_args(template, cycles, leg)
+    # the single-leg experiment plays the paper's path from the rest foot; a gait is placed on the robot
+    trajectory = PlacedTrajectory(make(kind, params), 0.0) if template == "single-leg" else place(robot, make(kind, params))
     play_gait = _single_leg_gait(params.duty) if template == "single-leg" else gait
-    full = build_pulse_table(robot, trajectory, play_gait, dt)
-    if template == "single-leg":
-        lg = robot.leg_by_name(leg)
-        table = full.select((lg.hip.axis, lg.knee.axis))
-    else:
-        table = full
+    table = _played_table(robot, trajectory, play_gait, dt, template, leg)
     model = ControllerModel.from_robot(robot)
     req = requirements_for(robot, template, table, modbus)
     check_fits(model, req)
@@ -289,91 +419,37 @@ def generate(
     by_axis = {m.axis: m for m in robot.motors}
     motors = [by_axis[a] for a in table.axes]
     ctl = robot.controller
-    bus_motors = [m for m in motors if m.on_bus]
-    n_local = sum(1 for m in motors if m.atype in PULSE_ATYPES)
-    n = len(table.axes)
-    rest_all = dict(zip((m.axis for m in robot.motors), rest_pulses(robot).tolist()))
     peaks = tuple(axis_peaks(robot, table))
     csv = table.to_csv()
     table_sha = _sha(csv)
     tline = table_lines(table.positions, ctl.table_start, ctl.table_line_chars)
     if template == "player":
-        banner = banner_line(None, table.rows, n, modbus.table_reg, ctl.start_flag_reg)
+        banner = banner_line(None, table.rows, len(table.axes), modbus.table_reg, ctl.start_flag_reg)
     else:
-        banner = banner_line(table_sha, table.rows, n, ctl.table_start, ctl.start_flag_reg)
+        banner = banner_line(table_sha, table.rows, len(table.axes), ctl.table_start, ctl.start_flag_reg)
     values: dict[str, Any] = {
-        "version": __version__,
-        "template_file": TEMPLATES[template],
-        "template_name": template,
-        "trajectory": kind,
-        "trajectory_label": trajectory.label,
-        "params": [(k, fmt_number(v), _UNITS.get(k, "")) for k, v in asdict(params).items()],
-        "gait": gait.name if template != "single-leg" else f"{play_gait.name} (leg {leg} at phase 0, duty {fmt_number(params.duty)})",
-        "gait_offsets": ", ".join(f"{name} {fmt_number(o)}" for name, o in zip(LEG_NAMES, play_gait.offsets)),
-        "gait_duty": fmt_number(params.duty),  # the duty in force (--duty may override the gait's default)
-        "robot_name": comment_safe(robot.name),
-        "leg": leg,
-        "axis_wiring": [(m.axis, m.name, m.direction, _wiring_text(m)) for m in motors],
-        "wiring_summary": f"{n_local} local pulse axes, {len(bus_motors)} EtherCAT drives"
-                          + (f", {len(motors) - n_local - len(bus_motors)} virtual"
-                             if len(motors) - n_local - len(bus_motors) else ""),
-        "wiring_assumed": ", ".join(robot.assumed_wiring()),
-        "controller_lines": _controller_lines(robot),
-        "start_flag_reg": ctl.start_flag_reg,
-        "start_flag_assumed": "controller.start_flag_reg" in robot.assumed,
+        **_header_values(robot, kind, params, trajectory, gait, play_gait, template, leg),
+        **_wiring_values(robot, motors, template, modbus),
+        **_table_values(robot, table, motors, table_sha, tline),
+        **_run_values(robot, cycles, allow_violations, violations),
         "banner": banner,
-        "released_line": RELEASED_LINE,
-        "refused_prefix": REFUSED_PREFIX,
-        "bus_nodes": robot.bus_nodes,
-        "bus_axes": [(m.axis, m.name, m.atype, m.bus_node, bus_address(m)) for m in bus_motors],
-        "bus_axis_list": ", ".join(str(m.axis) for m in bus_motors),
-        "bus_refuse_extra": (f"MODBUS_REG({modbus.status_reg}) = {modbus.status_refused}"
-                             if template == "player" else ""),
-        "assumed": [(comment_safe(k), _fmt_value(v)) for k, v in robot.assumed_settings()],
-        "sha256": table_sha,
-        "rows": table.rows,
-        "segments": table.rows - 1,
-        "n_axes": n,
-        "dt_ticks": table.dt_ticks,
-        "dt": fmt_number(table.dt),
-        "servo_period": fmt_number(table.servo_period),
-        "cycles": cycles,
-        "allow_violations": allow_violations,
-        "violations": [comment_safe(v.message) for v in violations],
-        "base": ",".join(str(a) for a in table.axes),
-        "atype": ",".join(str(m.atype) for m in motors),
-        "units": ",".join(["1"] * n),
-        "speed": ",".join([basic_number(ctl.approach_speed)] * n),
-        "accel": ",".join([basic_number(ctl.approach_accel)] * n),
-        "rest": ",".join(str(rest_all[a]) for a in table.axes),
-        "first_row": ",".join(str(int(v)) for v in table.positions[0]),
-        "table_start": ctl.table_start,
-        "table_end": ctl.table_start + table.positions.size - 1,
-        "table_lines": tline,
-        "table_line_chars": ctl.table_line_chars,
-        "table_args": ", ".join(["TABLE(zc_i)"] + [f"TABLE(zc_i + {c})" for c in range(1, n)]),
-        "estop_input": ctl.estop_input,
-        "stop_input": ctl.stop_input,
-        "running_output": ctl.running_output,
-        "estop_active": ESTOP_ACTIVE,
-        "stop_active": STOP_ACTIVE,
-        "stop_inactive": "OFF" if STOP_ACTIVE == "ON" else "ON",
-        "main_task": MAIN_TASK,
-        "watch_task": WATCH_TASK,
-        "motion_buffer": ctl.motion_buffer,
+        **(_player_values(modbus, table) if template == "player" else {}),
     }
-    if template == "player":
-        mm = modbus.as_template_vars()
-        values.update(
-            modbus=mm,
-            row0_args=", ".join(f"MODBUS_LONG({modbus.address(0, c, n)})" for c in range(n)),
-            long_args=", ".join(["MODBUS_LONG(zc_i)"] + [f"MODBUS_LONG(zc_i + {2 * c})" for c in range(1, n)]),
-            row_stride=2 * n,
-            registers_needed=modbus.registers_needed(table.rows, n),
-        )
     bas = _crlf(render(TEMPLATES[template], **values))
     manifest = _manifest(robot, kind, params, gait, play_gait, template, cycles, table, leg,
                          allow_violations, violations, peaks, bas, csv, modbus)
+    manifest["inputs"]["stance_shift_mm"] = trajectory.shift_mm
+    _add_program_facts(manifest, model, req, motors, ctl, banner)
+    summary = _summary(template, kind, params, gait if template != "single-leg" else play_gait, robot, table, cycles,
+                       bas, tline, ctl.table_line_chars, peaks, violations, allow_violations, leg, table_sha,
+                       f"wiring: {values['wiring_summary']}; fits {comment_safe(ctl.model)} (robot file's model); "
+                       f"start flag MODBUS_REG({ctl.start_flag_reg})")
+    return GeneratedProgram(template, bas, table, manifest, summary, violations, allow_violations, peaks)
+
+
+def _add_program_facts(manifest: dict[str, Any], model: ControllerModel, req: ProgramRequirements,
+                       motors: list[Motor], ctl: Any, banner: str) -> None:
+    """The controller model, requirements, wiring and start handshake, into ``manifest``."""
     manifest["controller_model"] = model.to_dict()
     manifest["requirements"] = req.to_dict()
     manifest["wiring"] = [
@@ -383,11 +459,6 @@ def generate(
     ]
     manifest["start"] = {"flag_reg": ctl.start_flag_reg, "banner": banner, "released_line": RELEASED_LINE,
                          "refused_prefix": REFUSED_PREFIX, "bus_nodes": req.bus_nodes}
-    summary = _summary(template, kind, gait if template != "single-leg" else play_gait, robot, table, cycles,
-                       bas, tline, ctl.table_line_chars, peaks, violations, allow_violations, leg, table_sha,
-                       f"wiring: {values['wiring_summary']}; fits {comment_safe(ctl.model)} (robot file's model); "
-                       f"start flag MODBUS_REG({ctl.start_flag_reg})")
-    return GeneratedProgram(template, bas, table, manifest, summary, violations, allow_violations, peaks)
 
 
 def _sha(text: str) -> str:
@@ -440,12 +511,14 @@ def _manifest(robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, pla
     return manifest
 
 
-def _summary(template: str, kind: str, gait: Gait, robot: Robot, table: PulseTable, cycles: int, bas: str,
+def _summary(template: str, kind: str, params: TrajectoryParams, gait: Gait, robot: Robot, table: PulseTable, cycles: int, bas: str,
              tline: list[str], max_chars: int, peaks: tuple[Any, ...], violations: tuple[Violation, ...],
              allow: bool, leg: str, table_sha: str, wiring: str = "") -> str:
     lines = [
         f"template {template}, trajectory {kind}, gait {gait.name}"
         + (f" (leg {leg})" if template == "single-leg" else "") + f", robot {robot.name}",
+        "params: " + ", ".join(f"{k} {fmt_number(v)}{(' ' + _UNITS[k]) if _UNITS.get(k) else ''}"
+                               for k, v in asdict(params).items() if k != "h1"),
         f"samples: {table.rows - 1} per cycle, dt {fmt_number(table.dt)} s = {table.dt_ticks} servo ticks"
         f" of {fmt_number(table.servo_period)} s; cycles {cycles if cycles else '0 (until the stop input)'}",
         f"table: {table.rows} rows x {len(table.axes)} axes = {table.positions.size} entries"

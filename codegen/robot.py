@@ -37,6 +37,15 @@ class Body:
     width_mm: float = 440.0
     height_mm: float = 418.0
     mass_kg: float = 37.5
+    #: centre of mass of the body box ahead of the hips' centre, mm (assumed: the paper does not give it)
+    com_x_mm: float = 0.0
+    #: centre of mass of the body box above the hips' plane, mm (assumed)
+    com_z_mm: float = 0.0
+    #: principal inertia of the body box about its centre of mass, kg*m^2 (assumed: a uniform 790 x 440 x 418 mm
+    #: box of 29.5 kg, the whole robot less the eight links)
+    ixx_kgm2: float = 0.9054631666666667
+    iyy_kgm2: float = 1.963775666666667
+    izz_kgm2: float = 2.010179166666667
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,11 @@ class Motor:
     zero_offset_deg: float = 0.0
     pulses_per_rev: int = 10000
     gear: float = 10.0
+    #: motor-side torque-speed limit (a stepper's pull-out curve, assumed): ``pullout_torque_nm`` up to
+    #: ``corner_rpm``, falling as corner_rpm/speed above it, nothing beyond ``max_rpm``
+    pullout_torque_nm: float = 12.0
+    corner_rpm: float = 300.0
+    max_rpm: float = 1500.0
     max_pulse_hz: float = 500_000.0
     #: assumed; the quintic at 10 ms needs ~1.0e6, and 1 ms sampling adds up to 2/dt² = 2e6 of rounding jitter
     max_accel: float = 4.0e6
@@ -180,7 +194,22 @@ class Physics:
     timestep_s: float = 0.00025
     link_radius_mm: float = 20.0  #: radius of the thigh and shank capsules (inertia only)
     armature_kgm2: float = 0.01  #: reflected rotor inertia of each joint drive, kg·m²
-    com_offset_mm: float = 0.0  #: body box (centre of mass) ahead of the hips' centre, mm
+
+
+@dataclass(frozen=True)
+class GaitDesign:
+    """How the generator places the gait on this robot (balance by design, issue 19).
+
+    ``stance_centre_mm``: the centre of every foot's stance stroke relative to the body's
+    centre of mass (``body.com_x_mm``), along the direction of travel, mm.  0 puts the
+    support diagonal of a trot through the centre of mass at mid-stance; the default, 40 mm
+    behind it, was chosen by a sweep of the free-body MuJoCo walk (docs/physics.md): the
+    trot's swing feet then clear the floor.  ``trot_duty``: the trot's duty factor when none
+    is given (0.65: each half cycle ends with 0.15 T on all four feet).
+    """
+
+    stance_centre_mm: float = -40.0
+    trot_duty: float = 0.65
 
 
 @dataclass(frozen=True)
@@ -194,6 +223,7 @@ class Robot:
     legs: tuple[Leg, ...] = ()
     controller: Controller = field(default_factory=Controller)
     physics: Physics = field(default_factory=Physics)
+    gait: GaitDesign = field(default_factory=GaitDesign)
     assumed: tuple[str, ...] = ()
 
     def leg_by_name(self, name: str) -> Leg:
@@ -281,6 +311,9 @@ DEFAULT_ASSUMED: tuple[str, ...] = (
     "motors.bus_node",
     "motors.pulses_per_rev",
     "motors.gear",
+    "motors.pullout_torque_nm",
+    "motors.corner_rpm",
+    "motors.max_rpm",
     "motors.max_pulse_hz",
     "motors.max_accel",
     "motors.soft_min_deg",
@@ -308,7 +341,11 @@ DEFAULT_ASSUMED: tuple[str, ...] = (
     "physics.torque_limit_nm",
     "physics.link_radius_mm",
     "physics.armature_kgm2",
-    "physics.com_offset_mm",
+    "body.com_x_mm",
+    "body.com_z_mm",
+    "body.ixx_kgm2",
+    "body.iyy_kgm2",
+    "body.izz_kgm2",
 )
 
 
@@ -320,13 +357,15 @@ def default_robot() -> Robot:
 # --------------------------------------------------------------------------- loading
 
 _MOTOR_KEYS = {f.name for f in fields(Motor)} - {"leg", "joint"}
-_SECTIONS = {"body": Body, "leg": LegGeometry, "linkage": Linkage, "controller": Controller, "physics": Physics}
+_SECTIONS = {"body": Body, "leg": LegGeometry, "linkage": Linkage, "controller": Controller, "physics": Physics,
+             "gait": GaitDesign}
 _POSITIVE = {
     "length_mm", "width_mm", "height_mm", "mass_kg", "thigh_mm", "shank_mm", "a_mm", "b_mm",
     "a1_mm", "b1_mm", "c_mm", "pulses_per_rev", "gear", "max_pulse_hz", "max_accel",
     "servo_period_s", "motion_buffer", "table_line_chars", "approach_speed", "approach_accel",
     "baud", "hip_spacing_mm", "hip_width_mm", "thigh_mass_kg", "shank_mass_kg", "foot_radius_mm",
-    "kp", "torque_limit_nm", "timestep_s", "link_radius_mm",
+    "kp", "torque_limit_nm", "timestep_s", "link_radius_mm", "ixx_kgm2", "iyy_kgm2", "izz_kgm2",
+    "pullout_torque_nm", "corner_rpm", "max_rpm", "trot_duty",
     "max_axes", "table_size", "modbus_regs", "max_tasks", "inputs", "outputs",
 }
 _NON_NEGATIVE = {
@@ -392,6 +431,9 @@ def robot_from_dict(data: dict[str, Any]) -> Robot:
             "controller.atype is no longer used: each motor has its own atype "
             "(legs.XX.hip.atype, or atype under [motors]; 1 = local pulse, 65 = EtherCAT with bus_node)"
         )
+    if isinstance(data.get("physics"), dict) and "com_offset_mm" in data["physics"]:
+        raise RobotFileError("physics.com_offset_mm is now body.com_x_mm (the body's centre of mass ahead of the "
+                             "hips' centre, mm), beside body.com_z_mm and the body's inertia")
     sections = {s: _build(cls, data.get(s, {}), s, getattr(base, s)) for s, cls in _SECTIONS.items()}
 
     motor_defaults = data.get("motors", {})
@@ -455,6 +497,10 @@ def _validate_robot(robot: Robot) -> None:
         if not m.soft_min_deg < m.soft_max_deg:
             raise RobotFileError(
                 f"legs.{m.leg}.{m.joint}: soft_min_deg ({m.soft_min_deg}) must be < soft_max_deg ({m.soft_max_deg})"
+            )
+        if not m.corner_rpm < m.max_rpm:
+            raise RobotFileError(
+                f"legs.{m.leg}.{m.joint}: corner_rpm ({m.corner_rpm:g}) must be < max_rpm ({m.max_rpm:g})"
             )
     ctl = robot.controller
     if ctl.estop_input == ctl.stop_input:

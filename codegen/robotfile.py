@@ -6,7 +6,8 @@ import json
 from dataclasses import fields
 from typing import Any
 
-from .robot import JOINTS, Robot
+from .errors import ParameterError, RobotFileError
+from .robot import JOINTS, Robot, robot_from_dict
 from .templating import fmt_number, render
 
 #: One-line explanations written beside each setting (units included).
@@ -15,6 +16,16 @@ COMMENTS: dict[str, str] = {
     "body.width_mm": "body width, mm",
     "body.height_mm": "body height, mm",
     "body.mass_kg": "total mass, kg",
+    "body.com_x_mm": "body box centre of mass ahead of the hips' centre, mm",
+    "body.com_z_mm": "body box centre of mass above the hips' plane, mm",
+    "body.ixx_kgm2": "body box inertia about its centre of mass, roll axis, kg*m^2",
+    "body.iyy_kgm2": "body box inertia, pitch axis, kg*m^2",
+    "body.izz_kgm2": "body box inertia, yaw axis, kg*m^2",
+    "gait.stance_centre_mm": "centre of each stance stroke relative to the centre of mass, mm (+ = ahead)",
+    "gait.trot_duty": "trot duty factor when --duty is not given",
+    "motors.pullout_torque_nm": "motor torque limit up to corner_rpm (stepper pull-out), N*m",
+    "motors.corner_rpm": "above this speed the torque limit falls as corner_rpm/speed, rpm",
+    "motors.max_rpm": "highest motor speed, rpm",
     "leg.thigh_mm": "L1, hip to knee, mm",
     "leg.shank_mm": "L2, knee to foot, mm",
     "leg.rest_theta1_deg": "pinned rest pose, thigh from +x, deg (CCW positive)",
@@ -57,7 +68,6 @@ COMMENTS: dict[str, str] = {
     "physics.timestep_s": "MuJoCo time step, s",
     "physics.link_radius_mm": "radius of the thigh and shank capsules (inertia only), mm",
     "physics.armature_kgm2": "reflected rotor inertia of each joint drive, kg*m^2",
-    "physics.com_offset_mm": "body centre of mass ahead of the hips' centre, mm",
     "motors.pulses_per_rev": "pulses per motor revolution",
     "motors.gear": "motor turns per crank turn",
     "motors.max_pulse_hz": "highest pulse rate the drive accepts, pulses/s",
@@ -78,6 +88,7 @@ _SECTION_TITLES = {
     "linkage": "Slotted-crank linkage (math.md section 4)",
     "controller": "ZMC432 controller (zmc432.md)",
     "physics": "MuJoCo model (zmc-gait physics); the paper gives none of these",
+    "gait": "Gait placement (balance by design, docs/physics.md)",
 }
 
 
@@ -98,14 +109,15 @@ def _item(robot: Robot, key: str, value: Any, comment_key: str | None = None) ->
 
 def _view(robot: Robot) -> dict[str, Any]:
     sections = []
-    for name in ("body", "leg", "linkage", "controller", "physics"):
+    for name in ("body", "leg", "linkage", "controller", "physics", "gait"):
         obj = getattr(robot, name)
         sections.append({
             "name": name,
             "title": _SECTION_TITLES[name],
             "items": [_item(robot, f"{name}.{f.name}", getattr(obj, f.name)) for f in fields(obj)],
         })
-    shared = ("pulses_per_rev", "gear", "max_pulse_hz", "max_accel", "soft_min_deg", "soft_max_deg")
+    shared = ("pulses_per_rev", "gear", "max_pulse_hz", "max_accel", "soft_min_deg", "soft_max_deg",
+              "pullout_torque_nm", "corner_rpm", "max_rpm")
     motors = robot.motors
     common = {k: getattr(motors[0], k) for k in shared if all(getattr(m, k) == getattr(motors[0], k) for m in motors)}
     motor_items = [_item(robot, f"motors.{k}", v) for k, v in common.items()]
@@ -157,3 +169,24 @@ def describe(robot: Robot) -> str:
 def describe_json(robot: Robot) -> str:
     """The robot as JSON (every setting, plus h1 and the assumed list)."""
     return json.dumps(robot.to_dict(), indent=2, sort_keys=True) + "\n"
+
+
+def robot_from_manifest(data: dict[str, Any]) -> Robot:
+    """Rebuild the robot a manifest recorded (``Robot.to_dict()`` form) as a validated :class:`Robot`."""
+    try:
+        d = {"name": data["name"], "assumed": list(data.get("assumed", []))}
+        for section in ("body", "leg", "linkage", "controller", "physics"):
+            d[section] = {k: v for k, v in data[section].items() if k != "h1"}
+        legs = {}
+        for name, ld in data["legs"].items():
+            legs[name] = {
+                "mirror_x": ld["mirror_x"],
+                "hip": {k: v for k, v in ld["hip"].items() if k not in ("leg", "joint")},
+                "knee": {k: v for k, v in ld["knee"].items() if k not in ("leg", "joint")},
+            }
+        d["legs"] = legs
+        return robot_from_dict(d)
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ParameterError(f"manifest: the robot record is incomplete (missing {exc})") from None
+    except RobotFileError as exc:
+        raise ParameterError(f"manifest: robot: {exc}") from None

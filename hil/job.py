@@ -15,7 +15,7 @@ from typing import Callable
 from codegen import metrics, physics, plots
 from codegen.bundle import write_bundle
 from codegen.fileio import atomic_write, atomic_write_many
-from codegen.gait import get_gait
+from codegen.gait import default_duty, get_gait
 from codegen.render import generate
 from codegen.robot import Robot
 from codegen.trajectory import TrajectoryParams
@@ -71,7 +71,7 @@ def run_job(
     say = progress or (lambda _line: None)
     outdir = Path(outdir)
     trot = get_gait("trot")
-    p = params or TrajectoryParams(h1=robot.leg.h1, duty=trot.duty)
+    p = params or TrajectoryParams(h1=robot.leg.h1, duty=default_duty(robot, trot))
     result = JobResult()
 
     # every pure result first, so bad input stops the job before any file is written
@@ -120,10 +120,13 @@ def run_job(
     phys_files = {outdir / "physics.txt": physics.format_table(walks, p), outdir / "physics.json": physics.results_json(walks)}
     atomic_write_many(phys_files)
     physics.save_physics_figure(walks, outdir / "physics.png")
-    upright = not any(w.fell for w in walks)
+    # the gait-validity gate (issue 19): every walk must walk as planned, not only stay upright
+    as_planned = all(w.valid for w in walks)
     result.stages.append(Stage(
-        "physics", upright,
+        "physics", as_planned,
         "; ".join(f"{w.trajectory} {w.displacement_mm:.0f} mm (no slip {w.predicted_no_slip_mm:.0f}), "
-                  f"slip {w.mean_slip_mm_per_step:.1f} mm/step{', FELL' if w.fell else ''}" for w in walks),
+                  f"total slip {w.total_slip_mm_per_step:.1f} mm/step"
+                  + ("" if w.valid else f", DOES NOT WALK AS PLANNED ({'; '.join(w.invalid_reasons)})")
+                  for w in walks),
         (*phys_files, outdir / "physics.png")))
     return result

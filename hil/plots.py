@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from codegen.fileio import atomic_write  # noqa: E402
-from codegen.gait import gait_track, leg_times  # noqa: E402
+from codegen.gait import gait_track, leg_times, place  # noqa: E402
 from codegen.plots import format_for  # noqa: E402
 from hil.validate import _decode_feet, _leg_bounds, _Ctx, _table_legs  # noqa: E402
 
@@ -102,13 +102,14 @@ def sim_figure(result: Any) -> plt.Figure:
         t_rel = (ticks - t0) * servo
         in_cycle = (ticks - t0) % table.cycle_ticks
         cyc_t = np.linspace(0.0, plan.period, 400)
-        px, py = plan.trajectory.position(cyc_t)
+        planned = place(robot, plan.trajectory)  # the path the table plays (issue 19)
+        px, py = planned.position(cyc_t)
         ax_path.plot(px, py, color="black", lw=1.0, ls="--", label="planned", zorder=5)
         worst = 0.0
         for leg in legs:
             x, y = _decode_feet(robot, leg, list(table.axes), q[ticks])
             ax_path.plot(x, y, color=_LEG_COLORS.get(leg.name), lw=2.0, alpha=0.6, label=f"{leg.name} replayed")
-            lx, ly = plan.trajectory.position(leg_times(t_rel, plan.gait.offset(leg.name), plan.period))
+            lx, ly = planned.position(leg_times(t_rel, plan.gait.offset(leg.name), plan.period))
             err = np.hypot(x - lx, y - ly)
             ratio = err / bounds[leg.name].path_mm[in_cycle]
             worst = max(worst, float(ratio.max()))

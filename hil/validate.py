@@ -101,9 +101,9 @@ from typing import TYPE_CHECKING, Any, Iterable
 import numpy as np
 
 from codegen.errors import ParameterError, UnreachableError
-from codegen.gait import Gait, gait_track, leg_times
+from codegen.gait import Gait, PlacedTrajectory, gait_track, leg_times, place
 from codegen.kinematics import motors_to_foot
-from codegen.pulses import FLOAT_EXACT_LIMIT, pulses_to_angles
+from codegen.pulses import FLOAT_EXACT_LIMIT, crank_angles
 from codegen.robot import Leg, Motor, Robot
 from codegen.trajectory import Trajectory, TrajectoryParams, make
 
@@ -163,9 +163,10 @@ def plan_from_manifest(manifest: dict[str, Any]) -> Plan:
         gait = inputs["gait"]
         offsets = inputs.get("played_offsets", gait["offsets"])
         played = Gait(str(gait["name"]), tuple(float(o) for o in offsets), float(gait["duty"]))
-    except (KeyError, TypeError) as exc:
+        shift = float(inputs.get("stance_shift_mm", 0.0))  # the feet's placement (issue 19); 0 before it
+    except (KeyError, TypeError, ValueError) as exc:
         raise ParameterError(f"manifest: missing or bad key {exc} in inputs (trajectory, params, gait)") from None
-    return Plan(make(kind, params), played)
+    return Plan(PlacedTrajectory(make(kind, params), shift), played)
 
 
 @dataclass(frozen=True)
@@ -341,22 +342,6 @@ def _columns_for(table: "PulseTable", p: np.ndarray) -> list[int]:
         if not 0 <= a < p.shape[1]:
             raise ParameterError(f"the table has axis {a}, the trace only axes 0..{p.shape[1] - 1}")
     return list(table.axes)
-
-
-def crank_angles(robot: Robot, axes: Iterable[int], pulses: np.ndarray) -> np.ndarray:
-    """Pulses of some axes (columns in ``axes`` order) to crank angles, radians, via ``pulses_to_angles``."""
-    axes = list(axes)
-    motors = robot.motors
-    col_of = {m.axis: i for i, m in enumerate(motors)}
-    pulses = np.asarray(pulses, dtype=float)
-    full = np.zeros((pulses.shape[0], len(motors)))
-    cols = []
-    for j, a in enumerate(axes):
-        if a not in col_of:
-            raise ParameterError(f"axis {a} is not a motor of robot {robot.name!r}")
-        full[:, col_of[a]] = pulses[:, j]
-        cols.append(col_of[a])
-    return pulses_to_angles(robot, full)[:, cols]
 
 
 def _table_legs(robot: Robot, axes: tuple[int, ...]) -> list[Leg]:
@@ -873,7 +858,7 @@ def _check_foot_path(ctx: _Ctx, q, table, axes, t0, n_cycles, plan: Plan, legs, 
         except UnreachableError as exc:
             return Check("foot_path", False, f"leg {leg.name}: a replayed position cannot be decoded to a foot: {exc}")
         local = leg_times(t_rel, plan.gait.offset(leg.name), plan.period)
-        px, py = plan.trajectory.position(local)
+        px, py = place(ctx.robot, plan.trajectory).position(local)  # the path the table plays (issue 19)
         err = np.hypot(x - px, y - py)
         if ctx.tol.foot_path_mm is not None:
             bound = np.full(err.shape, ctx.tol.foot_path_mm)

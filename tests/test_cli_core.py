@@ -39,7 +39,17 @@ def test_angles_has_one_row_per_leg_per_sample(cli_run):
     rows = list(csv.reader(io.StringIO(r.stdout)))
     assert rows[0] == ["t", "leg", "theta1", "theta2", "motor_hip", "motor_knee"]
     assert [row[1] for row in rows[1:]] == ["LF", "RF", "LH", "RH"] * 2
-    assert float(rows[1][2]) == pytest.approx(-120.0) and float(rows[1][3]) == pytest.approx(60.0)
+    # LF lifts off at t = 0 from the placed stance end (issue 19: stance centred under the centre of mass), so
+    # its angles are the library's for the placed path, no longer the rest pose -120 / 60 deg
+    from codegen.gait import default_duty, gait_track, get_gait
+    from codegen.robot import default_robot
+    from codegen.trajectory import TrajectoryParams, make
+
+    robot, trot = default_robot(), get_gait("trot")
+    lf = gait_track(robot, make("quintic", TrajectoryParams(h1=robot.leg.h1, duty=default_duty(robot, trot))), trot,
+                    np.array([0.0])).legs["LF"]
+    assert float(rows[1][2]) == pytest.approx(np.degrees(lf.theta1[0]), abs=1e-6)
+    assert float(rows[1][3]) == pytest.approx(np.degrees(lf.theta2[0]), abs=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -266,7 +276,7 @@ def test_numpy_errors_inside_the_boundary_print_no_warning_and_overflow_is_one_l
 
 @pytest.mark.parametrize("text, needle", [
     ("[controller]\nservo_period_s = 1e-300\n", "controller.servo_period_s must be a number in [5e-05, 0.1] s, got 1e-300"),
-    ("[physics]\ntimestep_s = 1e-9\n", "physics.timestep_s must be a number in [0.0001, 0.01] s, got 1e-09"),
+    ("[physics]\ntimestep_s = 1e-9\n", "physics.timestep_s must be a number in [1e-05, 0.01] s, got 1e-09"),
     ("[legs.LF.hip]\naxis = 1000000000\n", "legs.LF.hip.axis must be an integer in [0, 1023], got 1000000000"),
     ("[body]\nmass_kg = " + "9" * 400 + "\n", "body.mass_kg must be a number in [0.001, 100000] kg, got 99999"),
     ("[controller]\ntable_start = " + "9" * 400 + "\n", "controller.table_start must be an integer in [0, 100000000]"),

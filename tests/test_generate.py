@@ -104,7 +104,8 @@ def test_manifest_json_is_sorted_and_stable(golden_case):
 
 
 def test_cli_writes_the_three_files_with_the_library_bytes(cli_run, tmp_path):
-    r = cli_run("generate", "--trajectory", "cycloid", "-o", tmp_path / "out" / "walk.bas")
+    # --duty 0.5: the library program of the goldens (the paper's duty; the CLI's trot default is the robot's 0.65)
+    r = cli_run("generate", "--trajectory", "cycloid", "--duty", "0.5", "-o", tmp_path / "out" / "walk.bas")
     assert r.returncode == 0, r.stderr
     prog = library_program("cycloid", "trot")
     out = tmp_path / "out"
@@ -194,7 +195,7 @@ def test_cli_dry_run_with_a_violation_shows_it_and_exits_2(cli_run, tmp_path):
 
 
 def test_cli_dry_run_summary_shows_peaks_against_limits(cli_run):
-    r = cli_run("generate", "--dry-run", "--trajectory", "cubic")
+    r = cli_run("generate", "--dry-run", "--trajectory", "cubic", "--duty", "0.5")
     prog = library_program("cubic", "trot")
     assert r.stdout == prog.summary
     assert "/ 500000" in r.stdout and "/ 4000000" in r.stdout
@@ -214,7 +215,7 @@ def test_cli_bad_dt_exits_2_naming_dt_and_the_servo_period(cli_run, tmp_path):
 
 
 def test_cli_unreachable_trajectory_exits_2_and_writes_nothing(cli_run, tmp_path):
-    r = cli_run("generate", "--step", "200", "-o", tmp_path / "t.bas")
+    r = cli_run("generate", "--step", "400", "-o", tmp_path / "t.bas")
     assert r.returncode == 2 and "out of reach" in r.stderr
     assert list(tmp_path.iterdir()) == []
 

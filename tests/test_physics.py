@@ -199,9 +199,10 @@ def test_robot_commanded_to_rest_stands_without_drifting():
 @pytest.mark.parametrize("i", range(len(KINDS)), ids=KINDS)
 def test_high_friction_walk_moves_forward_within_band_of_no_slip(i):
     r = _walks(1.0)[i]
-    # band: 60 %..120 % of S/(duty*T)*t.  The open-loop trot rocks about its support
-    # diagonal, so swing feet scuff and the body falls short of the no-slip line.
-    assert 0.6 * r.predicted_no_slip_mm < r.displacement_mm < 1.2 * r.predicted_no_slip_mm
+    # band: 60 %..130 % of S/(duty*T)*t.  Placed under the centre of mass (issue 19) the trot no longer
+    # tips onto its swing feet; a swing foot still grazes the floor at lift-off, and the quintic's backswing
+    # then pushes the body ahead of the no-slip line (about +20 % over 2 s).
+    assert 0.6 * r.predicted_no_slip_mm < r.displacement_mm < 1.3 * r.predicted_no_slip_mm
 
 
 @pytest.mark.parametrize("i", range(len(KINDS)), ids=KINDS)

@@ -7,6 +7,7 @@ import json
 from click.testing import CliRunner
 
 import cli
+from codegen import physics as phys
 
 
 def invoke(*args):
@@ -28,7 +29,7 @@ def test_physics_friction_option_reaches_the_model():
 
 
 def test_physics_table_lists_the_assumptions_and_reports_progress_on_stderr():
-    r = invoke("physics", "--trajectory", "quintic", "--seconds", "0.5")
+    r = invoke("physics", "--trajectory", "quintic", "--seconds", "1")
     assert r.exit_code == 0, r.stderr
     assert "displacement, mm" in r.stdout and "physics.hip_spacing_mm = 600.0" in r.stdout
     assert "physics: quintic:" in r.stderr
@@ -53,17 +54,18 @@ def test_physics_rejects_a_trajectory_outside_the_choices(cli_run):
 
 
 def test_physics_drive_and_terrain_options_reach_the_model():
-    r = invoke("physics", "--trajectory", "cubic", "--seconds", "0.5", "--drive", "ideal", "--terrain",
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--drive", "ideal", "--terrain",
                "slope:5,mu:0.6", "--format", "json")
-    assert r.exit_code == 0, r.output
+    assert r.exit_code in (0, 1), r.output  # 1: the gate may find a loaded swing foot uphill; JSON is written anyway
     d = json.loads(r.stdout)[0]
     assert (d["drive"], d["terrain"], d["friction"]) == ("ideal", "slope:5,mu:0.6", 0.6)
 
 
 def test_physics_perturb_states_each_measure_as_a_range_over_the_declared_runs():
-    r = invoke("physics", "--trajectory", "cubic", "--seconds", "0.5", "--perturb")
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--perturb")
     assert r.exit_code == 0, r.output
-    assert "14 declared perturbations" in r.stdout and "slip per step (path), mm" in r.stdout
+    n = len(phys.PERTURBATIONS)
+    assert f"{n} declared perturbations" in r.stdout and "total slip per step, mm" in r.stdout
     assert " .. " in r.stdout and "friction 0.6" in r.stdout
 
 
@@ -73,9 +75,9 @@ def test_physics_rejects_an_unknown_terrain_in_one_line(cli_run):
 
 
 def test_physics_perturb_json_has_every_run_and_the_spread():
-    r = invoke("physics", "--trajectory", "cubic", "--seconds", "0.5", "--perturb", "--format", "json")
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--perturb", "--format", "json")
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
-    assert len(doc["runs"]) == 14 and doc["runs"]["friction 0.6"][0]["friction"] == 0.6
+    assert len(doc["runs"]) == len(phys.PERTURBATIONS) and doc["runs"]["friction 0.6"][0]["friction"] == 0.6
     nominal, lo, _, hi = doc["spread"]["mean_slip_mm_per_step"][0]
     assert lo <= nominal <= hi

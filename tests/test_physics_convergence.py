@@ -9,13 +9,13 @@ from dataclasses import replace
 import pytest
 
 from codegen import physics as phys
-from codegen.gait import get_gait
+from codegen.gait import default_duty, get_gait
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams
 
 ROBOT = default_robot()
-PARAMS = TrajectoryParams(h1=ROBOT.leg.h1)
 TROT = get_gait("trot")
+PARAMS = TrajectoryParams(h1=ROBOT.leg.h1, duty=default_duty(ROBOT, TROT))  # the default, valid free-body trot
 KINDS = ("quintic", "cycloid", "cubic")
 WALK_S = 4.0
 
@@ -31,15 +31,21 @@ def _rel(a: float, b: float) -> float:
 
 
 @pytest.mark.parametrize("i", range(len(KINDS)), ids=KINDS)
-def test_halving_the_time_step_changes_displacement_by_less_than_5_percent(i):
+def test_a_quarter_time_step_changes_displacement_by_less_than_5_percent(i):
     h = phys.CONVERGED_TIMESTEP_S
-    assert _rel(_walks(h)[i].displacement_mm, _walks(h / 2)[i].displacement_mm) < 0.05
+    assert _rel(_walks(h)[i].displacement_mm, _walks(h / 4)[i].displacement_mm) < 0.05
 
 
 @pytest.mark.parametrize("i", range(len(KINDS)), ids=KINDS)
-def test_halving_the_time_step_changes_slip_by_less_than_5_percent(i):
+def test_a_quarter_time_step_changes_total_slip_by_less_than_5_percent(i):
     h = phys.CONVERGED_TIMESTEP_S
-    assert _rel(_walks(h)[i].mean_slip_mm_per_step, _walks(h / 2)[i].mean_slip_mm_per_step) < 0.05
+    assert _rel(_walks(h)[i].total_slip_mm_per_step, _walks(h / 4)[i].total_slip_mm_per_step) < 0.05
+
+
+@pytest.mark.parametrize("i", range(len(KINDS)), ids=KINDS)
+def test_a_quarter_time_step_keeps_the_gait_verdict(i):
+    h = phys.CONVERGED_TIMESTEP_S
+    assert _walks(h)[i].valid == _walks(h / 4)[i].valid
 
 
 def test_the_default_options_use_the_converged_time_step():
@@ -75,12 +81,20 @@ def test_support_pattern_is_a_distribution_over_0_to_4_feet():
         assert len(r.support_pattern) == 5 and sum(r.support_pattern) == pytest.approx(1.0)
 
 
-def test_swing_load_and_clearance_are_measured_beside_path_and_net_slip():
+def test_every_leg_has_its_own_clearance_load_and_slip_per_phase():
     for r in _walks(phys.CONVERGED_TIMESTEP_S):
-        assert 0 <= r.swing_load_mean < 1 and r.swing_load_peak_n >= 0
-        assert 0 <= r.swing_contact_fraction <= 1
-        assert 0 < r.swing_clearance_mm < 2 * PARAMS.lift
+        assert [leg.leg for leg in r.legs] == ["LF", "RF", "LH", "RH"]
+        for leg in r.legs:
+            assert leg.swings >= 3 and 0 < leg.apex_clearance_mm <= leg.apex_clearance_median_mm < 2 * PARAMS.lift
+            assert 0 <= leg.mid_swing_load <= leg.mid_swing_peak_load and 0 <= leg.swing_contact_fraction <= 1
+            assert leg.slip_per_step_mm == pytest.approx(leg.swing_slip_mm + leg.stance_slip_mm)
+        assert r.worst_apex_clearance_mm == min(leg.apex_clearance_mm for leg in r.legs)
         assert r.mean_net_slip_mm_per_step <= r.mean_slip_mm_per_step
+
+
+def test_the_default_robots_trot_walks_as_planned_on_a_free_body():
+    for r in _walks(phys.CONVERGED_TIMESTEP_S):
+        assert r.body == "free" and r.valid, r.invalid_reasons
 
 
 def test_ideal_drive_tracks_the_joint_commands_tighter_than_the_prototype():

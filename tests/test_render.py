@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from codegen import __version__
 from codegen.errors import ParameterError, ViolationError
-from codegen.gait import gait_track, get_gait
+from codegen.gait import gait_track, get_gait, PlacedTrajectory
 from codegen.modbus_map import DEFAULT_MAP, ModbusMap
 from codegen.render import basic_number, comment_safe, decode_table_lines, generate, table_lines
 from codegen.robot import load_robot, robot_from_dict
@@ -361,7 +361,8 @@ def test_single_leg_starts_at_lift_off_from_rest(single):
 
 
 def test_single_leg_default_is_lh_and_follows_its_cycle(robot, single):
-    traj = make("quintic", TrajectoryParams(h1=robot.leg.h1))
+    # the single-leg experiment plays the paper's path unplaced (shift 0), the trot's LH cycle otherwise
+    traj = PlacedTrajectory(make("quintic", TrajectoryParams(h1=robot.leg.h1)), 0.0)
     lh = gait_track(robot, traj, get_gait("trot"), single.table.times + 0.5).legs["LH"]  # LH runs at offset 0.5
     m = robot.leg_by_name("LH").hip
     assert np.array_equal(single.table.positions[:, 0], np.rint(m.direction * lh.motor_hip * m.pulses_per_radian))

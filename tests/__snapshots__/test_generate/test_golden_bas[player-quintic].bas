@@ -17,9 +17,10 @@
 '     b1 = -20.0 mm/s^2
 '     h1 = 346.4101615137755 mm
 '   gait: trot (phase offsets LF 0.0, RF 0.5, LH 0.5, RH 0.0; duty 0.5)
+'   stance placement: stroke centre -40.0 mm from the centre of mass (gait.stance_centre_mm; body.com_x_mm = 0.0), foot path shifted -65.0 mm: stance from x = -15.0 to -65.0 mm from the hip
 '   101 rows x 8 axes, 10 servo ticks (0.01 s) per row, servo period 0.001 s
 '   1632 registers from MODBUS_REG(0)
-'   sha256 d4f60144487f5867e27284d898194886d92f155f59ef3c926240f624f8615514
+'   sha256 f48e6dbfb325999403a193451fc42c504538bff3eb9e48a362590320eb92f85e
 ' robot: paper-quadruped
 ' axes (BASE order, table columns):
 '   axis 0 = LF.hip (direction 1), local pulse ATYPE 1
@@ -59,6 +60,9 @@
 '   motors.bus_node = [-1, 0, 1]
 '   motors.pulses_per_rev = 10000
 '   motors.gear = 10.0
+'   motors.pullout_torque_nm = 12.0
+'   motors.corner_rpm = 300.0
+'   motors.max_rpm = 1500.0
 '   motors.max_pulse_hz = 500000.0
 '   motors.max_accel = 4000000.0
 '   motors.soft_min_deg = -35.0
@@ -86,7 +90,11 @@
 '   physics.torque_limit_nm = 120.0
 '   physics.link_radius_mm = 20.0
 '   physics.armature_kgm2 = 0.01
-'   physics.com_offset_mm = 0.0
+'   body.com_x_mm = 0.0
+'   body.com_z_mm = 0.0
+'   body.ixx_kgm2 = 0.9054631666666667
+'   body.iyy_kgm2 = 1.963775666666667
+'   body.izz_kgm2 = 2.010179166666667
 '   main task = 0, estop watcher task = 1
 '   e-stop input 0 is active when ON, stop input 1 when ON
 '==============================================================================

@@ -14,6 +14,7 @@
 '   b1 = -20.0 mm/s^2
 '   h1 = 346.4101615137755 mm
 ' gait: single-leg (leg LH at phase 0, duty 0.5)
+' stance placement: none (the single-leg experiment plays the paper's path from the rest foot)
 ' leg: LH, its two motors only; the other legs stay where they are
 ' robot: paper-quadruped
 ' axes (BASE order):
@@ -42,6 +43,9 @@
 '   motors.bus_node = [-1, 0, 1]
 '   motors.pulses_per_rev = 10000
 '   motors.gear = 10.0
+'   motors.pullout_torque_nm = 12.0
+'   motors.corner_rpm = 300.0
+'   motors.max_rpm = 1500.0
 '   motors.max_pulse_hz = 500000.0
 '   motors.max_accel = 4000000.0
 '   motors.soft_min_deg = -35.0
@@ -69,7 +73,11 @@
 '   physics.torque_limit_nm = 120.0
 '   physics.link_radius_mm = 20.0
 '   physics.armature_kgm2 = 0.01
-'   physics.com_offset_mm = 0.0
+'   body.com_x_mm = 0.0
+'   body.com_z_mm = 0.0
+'   body.ixx_kgm2 = 0.9054631666666667
+'   body.iyy_kgm2 = 1.963775666666667
+'   body.izz_kgm2 = 2.010179166666667
 '   main task = 0, estop watcher task = 1
 '   e-stop input 0 is active when ON, stop input 1 when ON
 '==============================================================================
