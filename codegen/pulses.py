@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -201,6 +202,22 @@ def pulses_to_angles(robot: Robot, pulses: np.ndarray) -> np.ndarray:
     if p.shape[-1] != direction.size:
         raise ParameterError(f"pulses need {direction.size} columns (one per motor), got {p.shape[-1]}")
     return p / (direction * scale) + zero
+
+
+def crank_angles(robot: Robot, axes: Iterable[int], pulses: np.ndarray) -> np.ndarray:
+    """Pulses of some axes (columns in ``axes`` order) to crank angles, radians, via :func:`pulses_to_angles`."""
+    axes = list(axes)
+    motors = robot.motors
+    col_of = {m.axis: i for i, m in enumerate(motors)}
+    pulses = np.asarray(pulses, dtype=float)
+    full = np.zeros((pulses.shape[0], len(motors)))
+    cols = []
+    for j, a in enumerate(axes):
+        if a not in col_of:
+            raise ParameterError(f"axis {a} is not a motor of robot {robot.name!r}")
+        full[:, col_of[a]] = pulses[:, j]
+        cols.append(col_of[a])
+    return pulses_to_angles(robot, full)[:, cols]
 
 
 def rest_pulses(robot: Robot) -> np.ndarray:

@@ -10,7 +10,7 @@ against the foot path that the program's pulse table really produces:
    missing value (the tracker lost the target) are skipped and counted.
 2. **Plan** (:func:`load_plan`): ``NAME.pulses.csv`` + ``NAME.manifest.json``
    beside ``NAME.bas`` (read by :func:`codegen.bundle.load_bundle`); the leg's two pulse columns, linearly interpolated as
-   ``MOVE_PTABS`` plays them, decoded (:func:`hil.validate.crank_angles`, the
+   ``MOVE_PTABS`` plays them, decoded (:func:`codegen.pulses.crank_angles`, the
    validator's decoding) and sent through the inverse linkage and FK
    (:func:`codegen.kinematics.motors_to_foot`).  The plan frame is the
    trajectory frame of the leg: x forward from the rest foot, y up from the hip
@@ -59,8 +59,9 @@ from .checks import show_value
 from .errors import ParameterError
 from .fileio import read_bytes
 from .kinematics import motors_to_foot
-from .pulses import PulseTable
+from .pulses import PulseTable, crank_angles
 from .robot import LEG_NAMES, Robot
+from .robotfile import robot_from_manifest
 from .trajectory import TrajectoryParams
 
 #: Largest measured file read, bytes.
@@ -141,11 +142,16 @@ def _is_axis(name: str, axis: str) -> bool:
     return bool(tok) and (tok[-1] == axis or tok[-1] in (f"p{axis}", f"pos{axis}"))
 
 
-def _detect_columns(header: list[str], source: str) -> list[int]:
+_COLUMN_TESTS = {"time": _is_time, "x": lambda n: _is_axis(n, "x"), "y": lambda n: _is_axis(n, "y"),
+                 "z": lambda n: _is_axis(n, "z")}
+
+
+def _detect_columns(header: list[str], source: str, wanted: tuple[str, ...] = ("time", "x", "y", "z")) -> list[int]:
+    """Indices of the ``wanted`` columns (time, x, y, z) found by their header names."""
     bare = [_split_unit(h)[0] for h in header]
     out = []
-    for what, test in (("time", _is_time), ("x", lambda n: _is_axis(n, "x")),
-                       ("y", lambda n: _is_axis(n, "y")), ("z", lambda n: _is_axis(n, "z"))):
+    for what in wanted:
+        test = _COLUMN_TESTS[what]
         hits = [i for i, n in enumerate(bare) if test(n)]
         if not hits:
             if what == "time":
@@ -236,9 +242,8 @@ def read_measured(
             raise ParameterError(f"--columns needs x,y,z or t,x,y,z, got {len(columns)} names")
         if columns is not None:
             xyz = _named_columns(header, tuple(columns[-3:]), source)
-        else:
-            xyz = _detect_columns(["t", *header], source)[1:]
-            xyz = [i - 1 for i in xyz]
+        else:  # any time column is ignored, as --help says
+            xyz = _detect_columns(header, source, ("x", "y", "z"))
         tcol = None
     else:
         if columns is not None and len(columns) != 4:
@@ -367,8 +372,6 @@ class PlannedPath:
         row = np.minimum(k // self.dt_ticks, self.pulses.shape[0] - 2)
         frac = ((k - row * self.dt_ticks) / self.dt_ticks)[:, None]
         p = self.pulses[row] + (self.pulses[row + 1] - self.pulses[row]) * frac
-        from hil.validate import crank_angles
-
         leg = self.robot.leg_by_name(self.leg)
         ang = crank_angles(self.robot, (leg.hip.axis, leg.knee.axis), p)
         x, y = motors_to_foot(self.robot, leg, ang[:, 0], ang[:, 1])
@@ -422,8 +425,6 @@ def _manifest_plan(manifest: dict[str, Any], source: str) -> tuple[str, Trajecto
 
 def _load_bundle(program: Path) -> tuple[PulseTable, dict[str, Any], Robot]:
     """The program's table, manifest and the robot the manifest recorded, through :mod:`codegen.bundle`."""
-    from hil.sim import robot_from_manifest
-
     from .bundle import load_bundle
 
     loaded = load_bundle(program, require_table=True)
@@ -441,27 +442,42 @@ def _load_bundle(program: Path) -> tuple[PulseTable, dict[str, Any], Robot]:
     return table, manifest, robot
 
 
-def load_plan(program: str | Path, leg: str | None = None) -> PlannedPath:
-    """The planned path of ``leg`` (default: the manifest's leg, else LH) from the program's bundle."""
+def _table_legs(robot: Robot, table: PulseTable) -> list[str]:
+    """Legs whose hip and knee are both columns of ``table``, in LEG_NAMES order."""
+    have = set(table.axes)
+    return [n for n in LEG_NAMES if {robot.leg_by_name(n).hip.axis, robot.leg_by_name(n).knee.axis} <= have]
+
+
+def load_plans(program: str | Path, leg: str | None = None) -> tuple[PlannedPath, tuple[PlannedPath, ...]]:
+    """The planned path of ``leg`` (default: the manifest's leg, else LH) from the program's bundle, and
+    those of the other legs the table drives (:func:`track` checks the recording is not one of theirs)."""
     program = Path(program)
     table, manifest, robot = _load_bundle(program)
     kind, params, offsets, cycles, mleg = _manifest_plan(manifest, f"manifest of {program.name}")
     name = leg or (mleg if isinstance(mleg, str) else None) or "LH"
     if name not in LEG_NAMES:
         raise ParameterError(f"--leg must be one of {', '.join(LEG_NAMES)}, got {name!r}")
-    lg = robot.leg_by_name(name)
-    have = set(table.axes)
-    if lg.hip.axis not in have or lg.knee.axis not in have:
-        legs = [n for n in LEG_NAMES if {robot.leg_by_name(n).hip.axis, robot.leg_by_name(n).knee.axis} <= have]
+    legs = _table_legs(robot, table)
+    if name not in legs:
         raise ParameterError(f"{program.name}: the pulse table has no columns for leg {name} "
                              f"(it drives {', '.join(legs) or 'no whole leg'}); choose --leg")
-    cols = [table.column(lg.hip.axis), table.column(lg.knee.axis)]
-    plan = PlannedPath(robot, name, np.asarray(table.positions[:, cols], dtype=float), int(table.dt_ticks),
-                       float(table.servo_period), cycles, offsets[LEG_NAMES.index(name)], params, kind, program.name)
+
+    def plan_of(n: str) -> PlannedPath:
+        lg = robot.leg_by_name(n)
+        cols = [table.column(lg.hip.axis), table.column(lg.knee.axis)]
+        return PlannedPath(robot, n, np.asarray(table.positions[:, cols], dtype=float), int(table.dt_ticks),
+                           float(table.servo_period), cycles, offsets[LEG_NAMES.index(n)], params, kind, program.name)
+
+    plan = plan_of(name)
     if abs(plan.period - params.period) > 1e-9 * params.period:
         raise ParameterError(f"{program.name}: the table lasts {plan.period:g} s, the manifest's period is "
                              f"{params.period:g} s")
-    return plan
+    return plan, tuple(plan_of(n) for n in legs if n != name)
+
+
+def load_plan(program: str | Path, leg: str | None = None) -> PlannedPath:
+    """The planned path of ``leg`` (default: the manifest's leg, else LH) from the program's bundle."""
+    return load_plans(program, leg)[0]
 
 
 # ----------------------------------------------------------------------------- alignment
@@ -884,20 +900,42 @@ def _features(tau: np.ndarray, q: np.ndarray, start: float, tsw: float, T: float
     return out
 
 
-def _refusal(plan: PlannedPath, al: Alignment, n_cycles: int) -> str | None:
+def _units_hint(al: Alignment, measured: Measured) -> str:
+    """``; a file in m read as mm? give --units m`` when the size ratio is a unit factor and the unit
+    was only the default; nothing when the header or --units named the unit (it is not the units then)."""
+    if measured.units_source != "default":
+        return ""
+    for v, g in LENGTH_UNITS.items():
+        f = LENGTH_UNITS[measured.units]
+        if v != measured.units and abs(al.scale * f / g - 1) < MAX_SCALE_ERROR:
+            return f"; a file in {v} read as {measured.units}? give --units {v}"
+    return ""
+
+
+def _size_refusal(al: Alignment, measured: Measured) -> str:
+    hint = _units_hint(al, measured)
+    causes = "wrong units, leg or program" if hint else "wrong leg or program"
+    if measured.units_source != "default":
+        causes += f"; the unit {measured.units} is from the {'header' if measured.units_source == 'header' else '--units'}"
+    return f"the measured path is {1 / al.scale:.4g} times the size of the planned one ({causes}{hint})"
+
+
+def _rate_refusal(al: Alignment, measured: Measured) -> str:
+    if measured.rate_hz is not None:
+        why = f"wrong --rate {measured.rate_hz:g} Hz, or a different program?"
+    else:
+        why = "a time column in another unit than its header says, or a different program?"
+    return f"the clock-rate ratio {al.clock_ratio:.6g} differs from 1 by more than {MAX_RATE_ERROR:g} ({why})"
+
+
+def _refusal(plan: PlannedPath, al: Alignment, n_cycles: int, measured: Measured) -> str | None:
     """Why the alignment is not trustworthy, or None."""
     T = plan.period
     tau = np.linspace(0.0, T, 1001)
     q = plan.position((plan.offset % 1.0) * T + tau)
     size = math.sqrt(float(np.mean(np.sum((q - q.mean(axis=0)) ** 2, axis=1))))
     if abs(al.scale - 1.0) > MAX_SCALE_ERROR:
-        hint = ""
-        for u, f in LENGTH_UNITS.items():
-            for v, g in LENGTH_UNITS.items():
-                if u != v and abs(al.scale * f / g - 1) < MAX_SCALE_ERROR:
-                    hint = f"; a file in {v} read as {u}? give --units {v}"
-        return (f"the measured path is {1 / al.scale:.4g} times the size of the planned one "
-                f"(wrong units, leg or program{hint})")
+        return _size_refusal(al, measured)
     if not al.converged:
         return f"the alignment did not converge ({al.message})"
     if al.residual_rms_mm > MAX_RESIDUAL_FRACTION * size:
@@ -905,8 +943,7 @@ def _refusal(plan: PlannedPath, al: Alignment, n_cycles: int) -> str | None:
                 f"the planned path's {size:.3g} mm RMS radius: the measured path does not have the planned shape "
                 f"(wrong leg, program or columns?)")
     if abs(al.clock_ratio - 1.0) > MAX_RATE_ERROR:
-        return (f"the clock-rate ratio {al.clock_ratio:.6g} differs from 1 by more than {MAX_RATE_ERROR:g} "
-                f"(wrong --rate or time unit, or a different program?)")
+        return _rate_refusal(al, measured)
     if not al.time_offset_sigma_s <= MAX_OFFSET_SIGMA_FRACTION * T:
         return (f"the time offset is ill-determined (standard error {al.time_offset_sigma_s:.3g} s, more than "
                 f"{MAX_OFFSET_SIGMA_FRACTION:g} of the {T:g} s cycle)")
@@ -915,8 +952,80 @@ def _refusal(plan: PlannedPath, al: Alignment, n_cycles: int) -> str | None:
     return None
 
 
-def track(plan: PlannedPath, measured: Measured, clock: str = "auto") -> TrackResult:
-    """Align ``measured`` to ``plan`` (``clock`` as :func:`align`) and report the deviations (module docstring)."""
+#: A recording is refused for its leg when another leg of the table fits the whole recording (holds
+#: before and after the gait included) with less than this fraction of its RMS deviation.
+OTHER_LEG_FRACTION = 0.5
+
+
+def whole_recording_rms(plan: PlannedPath, al: Alignment, measured: Measured) -> float:
+    """RMS distance (mm) of every measured point from the plan under ``al``: the gait and the row-0
+    holds before and after it (where a recording of another leg shows that leg's own phase)."""
+    dev = al.apply(measured.points) - plan.position(al.plan_time(measured.t))
+    return float(np.sqrt(np.mean(np.sum(dev * dev, axis=1))))
+
+
+def _other_leg_refusal(plan: PlannedPath, al: Alignment, measured: Measured, others: tuple[PlannedPath, ...],
+                       clock: str) -> str | None:
+    """The refusal when another leg's plan explains the recording clearly better than ``plan``'s."""
+    ours = whole_recording_rms(plan, al, measured)
+    fits: dict[str, float] = {}
+    for other in others:
+        try:
+            fits[other.leg] = whole_recording_rms(other, align(other, measured, clock), measured)
+        except ParameterError:  # too few of its points inside that leg's gait: no better fit
+            continue
+    if not fits or min(fits.values()) >= OTHER_LEG_FRACTION * ours:
+        return None
+    best = min(fits.values())
+    legs = sorted(n for n, v in fits.items() if v <= 1.25 * best)  # legs in step with each other fit alike
+    return (f"the recording fits leg {' or '.join(legs)} better than leg {plan.leg} ({best:.3g} mm RMS over the "
+            f"whole recording against {ours:.3g} mm): a recording of leg {' or '.join(legs)}? give --leg {legs[0]}")
+
+
+def _cycle_reports(plan: PlannedPath, tau: np.ndarray, aligned: np.ndarray, dev: np.ndarray, max_gap: float,
+                   planned: Planned) -> tuple[list[CycleReport], np.ndarray]:
+    """The whole leg cycles the samples cover densely, and the mask of the samples inside them."""
+    T, tsw = plan.period, plan.t_swing
+    cycles: list[CycleReport] = []
+    whole = np.zeros(tau.shape, dtype=bool)
+    if not tau.size:
+        return cycles, whole
+    for k, start in enumerate(plan.leg_cycle_starts(until=float(tau[-1]))):
+        if start < tau[0] or start + T > tau[-1]:
+            continue
+        sel = (tau >= start) & (tau < start + T)
+        ts = tau[sel]
+        gaps = np.diff(np.concatenate([[start], ts, [start + T]]))
+        if ts.size < MIN_POINTS_PER_CYCLE or gaps.max() > T / 10:
+            continue
+        whole |= sel
+        swing = ts <= start + tsw
+        wide = (tau >= start - max_gap) & (tau <= start + T + max_gap)
+        f = _features(tau[wide], aligned[wide], start, tsw, T, (tau[wide] <= start + tsw) & (tau[wide] >= start),
+                      max_gap)
+        f["lift"] = float(aligned[sel][swing, 1].max() - aligned[sel][~swing, 1].mean()) \
+            if swing.any() and (~swing).any() else None
+        lo = _at(tau, dev, start, max_gap)
+        td = _at(tau, dev, start + tsw, max_gap)
+        cycles.append(CycleReport(
+            index=k, start_s=float(start), points=int(sel.sum()), stats=Stats.of(dev[sel]),
+            liftoff_mm=None if lo is None else float(np.linalg.norm(lo)),
+            touchdown_mm=None if td is None else float(np.linalg.norm(td)),
+            step_mm=f["step"], lift_mm=f["lift"],
+            backswing_mm=f["backswing"] if planned.backswing_mm is not None else None,
+            retraction_mm=f["retraction"] if planned.retraction_mm is not None else None,
+        ))
+    return cycles, whole
+
+
+def track(plan: PlannedPath, measured: Measured, clock: str = "auto",
+          others: tuple[PlannedPath, ...] = ()) -> TrackResult:
+    """Align ``measured`` to ``plan`` (``clock`` as :func:`align`) and report the deviations (module docstring).
+
+    The overall figures come from the whole cycles only (the partial cycles at the recording's
+    edges are in neither). ``others``: the plans of the table's other legs; a recording that one
+    of them fits clearly better (:data:`OTHER_LEG_FRACTION`) is refused, naming that leg.
+    """
     al = align(plan, measured, clock)
     tau_all = al.plan_time(measured.t)
     inside = (tau_all >= 0) & (tau_all <= plan.gait_end)
@@ -924,48 +1033,24 @@ def track(plan: PlannedPath, measured: Measured, clock: str = "auto") -> TrackRe
     aligned = al.apply(measured.points[inside])
     planned_pts = plan.position(tau)
     dev = aligned - planned_pts
-    T, tsw = plan.period, plan.t_swing
-    dt_med = float(np.median(np.diff(measured.t))) * al.clock_ratio if measured.t.size > 1 else T
-    max_gap = 3.0 * dt_med
-    cycles: list[CycleReport] = []
+    dt_med = float(np.median(np.diff(measured.t))) * al.clock_ratio if measured.t.size > 1 else plan.period
     planned = _planned_features(plan)
-    if tau.size:
-        for k, start in enumerate(plan.leg_cycle_starts(until=float(tau[-1]))):
-            if start < tau[0] or start + T > tau[-1]:
-                continue
-            sel = (tau >= start) & (tau < start + T)
-            ts = tau[sel]
-            gaps = np.diff(np.concatenate([[start], ts, [start + T]]))
-            if ts.size < MIN_POINTS_PER_CYCLE or gaps.max() > T / 10:
-                continue
-            swing = ts <= start + tsw
-            wide = (tau >= start - max_gap) & (tau <= start + T + max_gap)
-            f = _features(tau[wide], aligned[wide], start, tsw, T, (tau[wide] <= start + tsw) & (tau[wide] >= start),
-                          max_gap)
-            f["lift"] = float(aligned[sel][swing, 1].max() - aligned[sel][~swing, 1].mean()) \
-                if swing.any() and (~swing).any() else None
-            lo = _at(tau, dev, start, max_gap)
-            td = _at(tau, dev, start + tsw, max_gap)
-            cycles.append(CycleReport(
-                index=k, start_s=float(start), points=int(sel.sum()), stats=Stats.of(dev[sel]),
-                liftoff_mm=None if lo is None else float(np.linalg.norm(lo)),
-                touchdown_mm=None if td is None else float(np.linalg.norm(td)),
-                step_mm=f["step"], lift_mm=f["lift"],
-                backswing_mm=f["backswing"] if planned.backswing_mm is not None else None,
-                retraction_mm=f["retraction"] if planned.retraction_mm is not None else None,
-            ))
-    refusal = _refusal(plan, al, len(cycles))
+    cycles, whole = _cycle_reports(plan, tau, aligned, dev, 3.0 * dt_med, planned)
+    refusal = _refusal(plan, al, len(cycles), measured)
+    other = _other_leg_refusal(plan, al, measured, others, clock) if others else None
+    if other is not None:
+        refusal = other if refusal is None else f"{refusal}; {other}"
     return TrackResult(plan, measured, al, refusal, planned, tuple(cycles),
-                       Stats.of(dev) if dev.size and refusal is None else None,
+                       Stats.of(dev[whole]) if whole.any() and refusal is None else None,
                        int(inside.sum()), int((~inside).sum()), tau, aligned, planned_pts)
 
 
 def track_files(program: str | Path, measured: str | Path, *, leg: str | None = None,
                 columns: tuple[str, ...] | None = None, units: str | None = None,
                 rate_hz: float | None = None) -> TrackResult:
-    """:func:`load_plan` + :func:`load_measured` + :func:`track`: what ``zmc-gait track`` runs."""
-    plan = load_plan(program, leg)
-    return track(plan, load_measured(measured, columns=columns, units=units, rate_hz=rate_hz))
+    """:func:`load_plans` + :func:`load_measured` + :func:`track`: what ``zmc-gait track`` runs."""
+    plan, others = load_plans(program, leg)
+    return track(plan, load_measured(measured, columns=columns, units=units, rate_hz=rate_hz), others=others)
 
 
 def parse_columns(text: str) -> tuple[str, ...]:

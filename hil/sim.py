@@ -39,9 +39,10 @@ import numpy as np
 
 from codegen.banner import match_banner
 from codegen.checks import MAX_SIM_SECONDS, show_value
-from codegen.errors import ParameterError, RobotFileError
+from codegen.errors import ParameterError
 from codegen.pulses import PulseTable
-from codegen.robot import Robot, default_robot, robot_from_dict
+from codegen.robot import Robot, default_robot
+from codegen.robotfile import robot_from_manifest
 from hil.validate import Check, Plan, Report, Tolerances, plan_from_manifest, validate
 
 #: Seconds of simulated time ``hil sim`` runs by default.
@@ -116,27 +117,6 @@ def companion_paths(program: Path) -> tuple[Path, Path]:
 
     p = Bundle.paths(program)
     return p.pulses_csv, p.manifest
-
-
-def robot_from_manifest(data: dict[str, Any]) -> Robot:
-    """Rebuild the robot a manifest recorded (``Robot.to_dict()`` form) as a validated :class:`Robot`."""
-    try:
-        d = {"name": data["name"], "assumed": list(data.get("assumed", []))}
-        for section in ("body", "leg", "linkage", "controller", "physics"):
-            d[section] = {k: v for k, v in data[section].items() if k != "h1"}
-        legs = {}
-        for name, ld in data["legs"].items():
-            legs[name] = {
-                "mirror_x": ld["mirror_x"],
-                "hip": {k: v for k, v in ld["hip"].items() if k not in ("leg", "joint")},
-                "knee": {k: v for k, v in ld["knee"].items() if k not in ("leg", "joint")},
-            }
-        d["legs"] = legs
-        return robot_from_dict(d)
-    except (KeyError, TypeError, AttributeError) as exc:
-        raise ParameterError(f"manifest: the robot record is incomplete (missing {exc})") from None
-    except RobotFileError as exc:
-        raise ParameterError(f"manifest: robot: {exc}") from None
 
 
 def _modbus_map():

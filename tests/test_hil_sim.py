@@ -17,9 +17,8 @@ from codegen.gait import get_gait
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams
 from hil.controller import Trace
-from hil.sim import (
-    companion_paths, format_report, parse_inputs_script, robot_from_manifest, simulate_program,
-)
+from codegen.robotfile import robot_from_manifest
+from hil.sim import companion_paths, format_report, parse_inputs_script, simulate_program
 
 KINDS = ("quintic", "cycloid", "cubic")
 TEMPLATES = ("trot", "single-leg", "player")

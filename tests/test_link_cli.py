@@ -208,7 +208,7 @@ def test_hil_serial_takes_the_robot_from_the_manifest(tmp_path):
     """A program generated for another robot (gear 5) validates against that robot, as in `hil sim`,
     not against the built-in one."""
     from codegen.robot import default_robot
-    from hil.sim import robot_from_manifest
+    from codegen.robotfile import robot_from_manifest
 
     d = default_robot().to_dict()
     for leg in d["legs"].values():

@@ -204,10 +204,14 @@ def test_reports_the_deviation_the_physics_produced(plan, trace):
     shift = minimize_scalar(lambda lag: np.mean(np.sum((trace.points[w] - plan.position(trace.t[w] - lag)) ** 2,
                                                        axis=1)), bounds=(-0.2, 0.2), method="bounded")
     assert res.overall.rms_d <= math.sqrt(shift.fun) + 1e-3 <= raw_rms + 1e-3
-    # the report is the aligned measurement minus the plan at the aligned times, nothing else
-    dev = res.aligned - res.planned_points
+    # the report is the aligned measurement minus the plan at the aligned times, over the whole cycles only
+    whole = np.zeros(res.tau.shape, dtype=bool)
+    for c in res.cycles:
+        whole |= (res.tau >= c.start_s) & (res.tau < c.start_s + plan.period)
+    dev = (res.aligned - res.planned_points)[whole]
     assert res.overall.max_d == pytest.approx(float(np.linalg.norm(dev, axis=1).max()), abs=1e-9)
     assert res.overall.max_x == pytest.approx(float(np.abs(dev[:, 0]).max()), abs=1e-9)
+    assert res.overall.rms_d == pytest.approx(float(np.sqrt(np.mean(np.sum(dev ** 2, axis=1)))), abs=1e-9)
     assert len(res.cycles) == CYCLES - 1  # LH lifts off at T/2: the last cycle runs past the gait
     assert max(c.stats.max_d for c in res.cycles) <= res.overall.max_d + 1e-12
     assert all(c.liftoff_mm is not None and c.touchdown_mm is not None for c in res.cycles)
@@ -432,3 +436,78 @@ def test_track_command_refusal_exits_1_and_says_why(program, trace, tmp_path):
 def test_a_measured_value_beyond_its_bound_is_one_line(body, fragment):
     with pytest.raises(ParameterError, match=re.escape(fragment)):
         tk.read_measured(body, source="m.csv")
+
+
+# ----------------------------------------------------------------------------- issue 18: whole cycles, the right leg
+
+
+def test_overall_figures_come_from_whole_cycles_only(plan, trace):
+    """A deviation planted in the partial cycle before the first whole one is in no figure."""
+    t, p, missing = ts.to_tracker(trace, IDENTITY, rate_hz=200.0)
+    first = plan.leg_cycle_starts(until=plan.gait_end)[0]
+    edge = (t > first - 0.15) & (t < first - 0.05)  # inside the gait, just before LH's first lift-off
+    assert edge.sum() >= 15
+    p = p.copy()
+    p[edge, 1] += 15.0
+    res = tk.track(plan, tk.read_measured(ts.tracker_csv(t, p, missing)))
+    assert res.trusted, res.refusal
+    assert res.overall.max_d == pytest.approx(max(c.stats.max_d for c in res.cycles), abs=1e-12)
+    assert res.overall.max_d < 8.0  # the 15 mm at the edge is not reported as the overall maximum
+    assert np.linalg.norm(res.aligned - res.planned_points, axis=1).max() > 12.0  # ... though it is in the samples
+
+
+@functools.lru_cache(maxsize=None)
+def _trace_of(leg: str) -> ts.FootTrace:
+    return ts.foot_trace(default_robot(), "quintic", TrajectoryParams(), get_gait("trot"), float(CYCLES), leg,
+                         settle_s=SETTLE_S)
+
+
+def test_a_recording_of_another_leg_is_refused_naming_the_leg_it_fits(program, trace):
+    """LH's recording held against LF's plan: half a cycle out of phase, so inside the gait window it fits
+    within the physics' few mm; the holds before and after the gait show it is a leg in step with LH."""
+    lf, others = tk.load_plans(program, "LF")
+    assert {o.leg for o in others} == {"LH", "RF", "RH"}
+    m = measured_from(trace, IDENTITY)[0]  # the LH recording
+    assert tk.track(lf, m).trusted  # without the other legs' plans the wrong leg passed (the issue's false result)
+    res = tk.track(lf, m, others=others)
+    assert not res.trusted and "fits leg LH or RF better than leg LF" in res.refusal and "--leg LH" in res.refusal
+    assert res.to_dict()["max_deviation_mm"] is None
+
+
+def test_the_right_leg_is_not_refused_for_a_leg_in_step_with_it(program, trace):
+    lh, others = tk.load_plans(program, "LH")
+    res = tk.track(lh, measured_from(trace, IDENTITY)[0], others=others)
+    assert res.trusted, res.refusal  # RF moves in step with LH: it fits no better, so no refusal
+
+
+def test_track_command_refuses_another_legs_recording_with_exit_1(program, tmp_path):
+    rf = _trace_of("RF")
+    t, p, missing = ts.to_tracker(rf, IDENTITY, rate_hz=200.0)
+    f = tmp_path / "rf.csv"
+    f.write_text(ts.tracker_csv(t, p, missing))
+    r = CliRunner().invoke(cli.main, ["track", program, str(f), "--leg", "RH"])
+    assert r.exit_code == 1 and "fits leg LH or RF better than leg RH" in r.output
+
+
+def test_rate_with_a_time_column_ignores_the_time_column():
+    text = "t,x,y,z\n" + "".join(f"{9 * i},{i},{2 * i},{3 * i}\n" for i in range(30))
+    m = tk.read_measured(text, rate_hz=100.0)
+    assert m.t[3] == pytest.approx(0.03) and m.points[3].tolist() == [3.0, 6.0, 9.0]
+    assert m.columns == ("x", "y", "z")
+
+
+def test_a_size_refusal_does_not_blame_units_the_header_named(plan, trace):
+    t, p, missing = ts.to_tracker(trace, IDENTITY, rate_hz=200.0)
+    text = ts.tracker_csv(t, p * 0.5, missing)  # half size, in a file whose header says mm
+    res = tk.track(plan, tk.read_measured(text))
+    assert not res.trusted and "times the size" in res.refusal
+    assert "--units" not in res.refusal and "wrong units" not in res.refusal
+    assert "the unit mm is from the header" in res.refusal
+
+
+def test_a_clock_refusal_names_rate_only_when_it_was_given():
+    al = tk.Alignment(np.eye(3), np.zeros(3), None, 0.0, 0.0, False, 1.05, 0.0, True, 1.0, 0.0, 0.0, 100, True, "")
+    no_rate = tk.Measured(np.arange(3.0), np.zeros((3, 3)), 0, ("t", "x", "y", "z"), "mm", "default")
+    assert "--rate" not in tk._rate_refusal(al, no_rate)
+    assert "wrong --rate 50 Hz" in tk._rate_refusal(al, tk.Measured(np.arange(3.0), np.zeros((3, 3)), 0,
+                                                                    ("x", "y", "z"), "mm", "default", 50.0))

@@ -241,7 +241,7 @@ def _robot_for(robot: Any, manifest: dict[str, Any] | None) -> Any:
         return robot
     from codegen.errors import ParameterError
     from codegen.robot import default_robot
-    from hil.sim import robot_from_manifest
+    from codegen.robotfile import robot_from_manifest
 
     try:
         return robot_from_manifest(manifest["robot"]) if manifest and "robot" in manifest else default_robot()

@@ -516,7 +516,8 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
 def _robot_and_seconds(exp: Any, robot: Any, seconds: float | None) -> tuple[Any, float]:
     from codegen.errors import ParameterError
     from codegen.robot import default_robot
-    from hil.sim import DEFAULT_SECONDS, MARGIN_SECONDS, robot_from_manifest
+    from codegen.robotfile import robot_from_manifest
+    from hil.sim import DEFAULT_SECONDS, MARGIN_SECONDS
 
     manifest = exp.manifest
     if robot is None:
