@@ -222,7 +222,7 @@ def _engine_kwargs(url: str) -> dict[str, Any]:
 
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {show_value(text[0])[1:-1] if text else ''}"
+    return f"{type(exc).__name__}: {show_value(text[0]) if text else '(no message)'}"
 
 
 def _foreign_tables(engine: Any) -> list[str]:

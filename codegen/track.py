@@ -415,7 +415,8 @@ def _manifest_plan(manifest: dict[str, Any], source: str) -> tuple[str, Trajecto
         cycles = inputs.get("cycles", 0)
         leg = inputs.get("leg")
     except (KeyError, TypeError, ValueError) as exc:
-        raise ParameterError(f"{source}: missing or bad key {exc} in inputs (trajectory, params, gait, cycles)") from None
+        raise ParameterError(f"{source}: missing or bad key in inputs (trajectory, params, gait, cycles): "
+                             f"{show_value(str(exc))}") from None
     if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 0:
         raise ParameterError(f"{source}: inputs.cycles must be an integer >= 0, got {cycles!r}")
     if len(offsets) != len(LEG_NAMES):

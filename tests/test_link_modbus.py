@@ -117,3 +117,11 @@ def test_hil_serial_via_modbus_fails_in_one_line_when_dpos_replies_come_back_sho
     assert r.returncode == 1, r.stderr
     assert r.stderr.count("\n") == 1 and "answered the DPOS read of 16 registers with 15" in r.stderr
     assert server.context.writes >= 1  # it failed after the start flag was written
+
+
+def test_a_megabyte_library_error_line_is_cut_in_the_message():
+    from hil.link.modbus import first_line
+
+    text = first_line(RuntimeError("x" * (1 << 20) + "\nsecond line"))
+    assert len(text) < 80 and "chars)" in text
+    assert first_line(RuntimeError("")) == "RuntimeError"

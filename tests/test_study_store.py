@@ -323,3 +323,8 @@ def test_workers_stop_writing_when_their_run_is_killed(tmp_path, sig):
     size = journal.stat().st_size
     time.sleep(2.0)
     assert journal.stat().st_size == size  # nobody writes any more
+
+
+def test_a_megabyte_driver_error_line_is_cut_in_the_message():
+    text = ss._one_line(RuntimeError("y" * (1 << 20)))
+    assert len(text) < 80 and text.startswith("RuntimeError: 'yyy")

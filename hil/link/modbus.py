@@ -43,6 +43,15 @@ class ModbusUploadResult:
     started: bool         #: start flag written
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of a library's error text, cut by :func:`codegen.checks.show_value` (a peer or a
+    library may put a megabyte in one line)."""
+    from codegen.checks import show_value
+
+    lines = str(exc).strip().splitlines()
+    return show_value(lines[0]) if lines else type(exc).__name__
+
+
 def load_pulses(path: str | Path):
     """Read ``NAME.pulses.csv`` as a :class:`codegen.pulses.PulseTable` (one-line errors)."""
     from codegen.errors import ZmcGaitError
@@ -135,7 +144,7 @@ class _Bus:
             rr = fn(*args, device_id=self.unit, **kw)
         except ModbusException as exc:
             raise NoReplyError(f"no Modbus reply from unit {self.unit} at {self.url} to {what} "
-                               f"(check port, unit and baud rate {self.baud}): {str(exc).splitlines()[0]}") from None
+                               f"(check port, unit and baud rate {self.baud}): {first_line(exc)}") from None
         if rr.isError():
             code = getattr(rr, "exception_code", 0)
             raise ControllerRefusedError(f"Modbus unit {self.unit} refused {what}: exception code {code}", int(code or 0))
