@@ -6,13 +6,19 @@ Templates hold layout only: callers compute every value and pass plain data.
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
-import jinja2
+if TYPE_CHECKING:
+    import jinja2
 
 
 @lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
-    """Jinja environment: StrictUndefined, trim_blocks, lstrip_blocks, keep_trailing_newline."""
+    """Jinja environment: StrictUndefined, trim_blocks, lstrip_blocks, keep_trailing_newline.
+    (jinja2 is imported here, on the first render: ``hil sim`` imports this module through the robot
+    file reader but renders nothing, and jinja2 is a good part of its start-up.)"""
+    import jinja2
+
     return jinja2.Environment(
         loader=jinja2.PackageLoader("templates", "."),
         undefined=jinja2.StrictUndefined,
