@@ -320,6 +320,39 @@ def test_hil_serial_via_zmotion_catches_a_controller_that_moves_differently(fake
     assert "FAIL  samples_match_replay" in out and "axis 0" in out
 
 
+def test_hil_serial_via_zmotion_fails_a_controller_that_answers_4_of_8_axes_naming_axis_4(fake_lib, bundles):
+    """?*DPOS gives axes 0-3 only, while the controller plays another table on axis 4: the
+    samples must not be compared on the four it answered and pass."""
+    with support.serve("dpos_axes=4") as door:
+        orig = door.server.online
+        seen = []
+
+        def other_table_on_axis_4(cmd: str) -> str:
+            text = orig(cmd)
+            if cmd == "?*DPOS":
+                vals = text.split()
+                vals[4] = str(float(vals[4]) + 1000.0)  # dropped by the 4-axis answer: never seen
+                seen.append(len(vals))
+                text = " ".join(vals)
+            return text
+
+        door.server.online = other_table_on_axis_4
+        code, out, err = entry("hil", "serial", bundles["trot"], "--via", "zmotion", "--port", "10",
+                               "--zmotion-lib", fake_lib, env={"ZMOTION_FAKE_ADDR": door.address})
+    assert code == 1, out + err
+    assert seen and min(seen) == 8  # the controller had all 8 and answered 4
+    assert "FAIL  samples_hold_every_axis" in out
+    assert "has no value for axis 4, which the program drives: the controller answered 4 of 8 axes" in out
+
+
+def test_the_upload_checks_nothing_moved_on_every_axis_when_star_dpos_answers_fewer(fake_lib, bundles):
+    with support.serve("dpos_axes=4") as door:
+        code, out, err = upload(door, fake_lib, bundles["trot"])
+        assert code == 0, err
+        asked = [e for e in door.calls if e in ("EXEC", "DIRECT")]
+    assert "no-motion check" not in out and len(asked) > 2  # checked through ?DPOS(0) ... DPOS(7)
+
+
 def test_the_simulator_answers_star_max_and_it_parses_leniently(fake_lib, monkeypatch):
     from codegen.controller_model import ControllerModel
     from hil.zmotion.session import load

@@ -18,7 +18,9 @@ clock (simulated seconds per wall second), as ``sim serve`` does.
 ``open=CODE`` (ZMC_OpenCom/OpenEth fail), ``download=CODE`` (the download call fails, nothing
 loaded), ``state=N`` (ZMC_GetState reports N), ``banner=bad`` (the banner's sha256 is
 altered on its way to the host), ``table=INDEX:DELTA`` (TABLE(INDEX) changes by DELTA
-before the host reads it back), ``max_NAME=V`` (``?*max`` reports V for NAME).
+before the host reads it back), ``max_NAME=V`` (``?*max`` reports V for NAME), ``dpos_axes=N``
+(``?*DPOS`` answers only its first N values: a controller that reports fewer axes than the
+program drives).
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ class DoorFaults:
     bad_banner: bool = False
     table_poke: tuple[int, float] | None = None
     max_override: dict[str, int] = field(default_factory=dict)
+    dpos_axes: int | None = None
 
     @classmethod
     def parse(cls, spec: str | None) -> "DoorFaults":
@@ -80,10 +83,12 @@ class DoorFaults:
             elif key == "table":
                 i, _, d = val.partition(":")
                 f.table_poke = (int(i), float(d or 1))
+            elif key == "dpos_axes":
+                f.dpos_axes = int(val)
             elif key.startswith("max_"):
                 f.max_override[key] = int(val)
             else:
-                raise ValueError(f"unknown fault {key!r} (open, download, state, banner, table, max_NAME)")
+                raise ValueError(f"unknown fault {key!r} (open, download, state, banner, table, dpos_axes, max_NAME)")
         return f
 
 
@@ -275,6 +280,8 @@ class ZmotionDoor:
             low = msg.lower()
             code = ERR_UNKNOWN_NAME if "unknown" in low else ERR_NOT_ONLINE if "online" in low else ERR_SYNTAX
             return code, msg.encode("utf-8", "replace")
+        if self.faults.dpos_axes is not None and cmd.strip().upper() == "?*DPOS":
+            text = " ".join(text.split()[:self.faults.dpos_axes])
         return ERR_OK, text.encode("gb18030", "replace")
 
     def _download(self, mode: str, name: str, data: bytes, now: float) -> tuple[int, bytes]:

@@ -67,10 +67,12 @@ class LibraryMissingError(ZmcGaitError):
 MAX_TEXT_CHARS = 160
 
 
-def short_text(text: str, limit: int = MAX_TEXT_CHARS) -> str:
-    """``text`` on one line (whitespace runs joined), cut to ``limit`` characters with a note."""
+def short_text(text: str, limit: int = MAX_TEXT_CHARS, total: int | None = None) -> str:
+    """``text`` on one line (whitespace runs joined), cut to ``limit`` characters with a note of
+    its length (``total``: the length of the whole text when ``text`` is already its start)."""
     one = " ".join(str(text).split())
-    return one if len(one) <= limit else f"{one[:limit]}... ({len(one)} characters)"
+    whole = len(one) if total is None else total
+    return one if len(one) <= limit and whole <= len(one) else f"{one[:limit]}... ({whole} characters)"
 
 
 class ZmotionError(ZmcGaitError):
@@ -79,7 +81,7 @@ class ZmotionError(ZmcGaitError):
     exit_code = 1
 
     def __init__(self, call: str, code: int, description: str, detail: str = "") -> None:
-        description, detail = short_text(description), short_text(detail)
+        description, detail = short_text(description, 2 * MAX_TEXT_CHARS), short_text(detail, 2 * MAX_TEXT_CHARS)
         self.call, self.code, self.description, self.detail = call, int(code), description, detail
         extra = f" ({detail})" if detail else ""
         super().__init__(f"{call} returned error {code}: {description}{extra}")
@@ -251,7 +253,7 @@ class ZmotionLibrary:
         """The library's text for ``code``; our own (:data:`OWN_TEXT`) when it has none; cut to
         :data:`MAX_TEXT_CHARS`."""
         raw = self.call("ZMC_GetErrcodeDescription", int(code)) if self.has("ZMC_GetErrcodeDescription") else None
-        text = short_text(raw[:4 * MAX_TEXT_CHARS].decode(REPLY_ENCODING, "replace")) if raw else ""
+        text = short_text(raw[:MAX_TEXT_CHARS].decode(REPLY_ENCODING, "replace"), total=len(raw)) if raw else ""
         if text:
             return text
         own = OWN_TEXT.get(int(code))

@@ -159,10 +159,10 @@ def _pack(rep: DoctorReport, lib: RemoteLibrary, data: bytes) -> str:
         lib.probe()
     except BrokenBuild as exc:
         rep.packed = "refused: the library does not hand back the file's folder"
-        return str(exc).partition(": ")[2] or str(exc)
+        return str(exc)
     with staged(data, rep.controller_file) as basfile:
         if not lib.has("ZMC_MakeZar2"):
-            lib.child.request("ZMC_MakeOneFileZpj", {"op": "probe", "basfile": str(basfile)}, 30.0)
+            lib.make_zpj(basfile)
             rep.packed = "ZMC_MakeOneFileZpj only (the library does not export ZMC_MakeZar2)"
             return ""
         zar = basfile.with_suffix(".zar")

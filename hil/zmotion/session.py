@@ -288,7 +288,7 @@ class RemoteLibrary:
 
         with staged(PROBE_TEXT, PROBE_NAME) as path:
             try:
-                self.child.request("ZMC_MakeOneFileZpj", {"op": "probe", "basfile": str(path)}, call_limit(self.timeout_ms))
+                self.make_zpj(path)
             except LibraryDied as exc:
                 raise BrokenBuild(f"refused {self.location.main} ({build_name(self.location.main)}): packing a test "
                                   f"file {exc}; use {WORKING_BUILD}") from None
@@ -316,6 +316,13 @@ class RemoteLibrary:
         """The library's text for ``code`` (our own words where it has none)."""
         return str(self.child.request("ZMC_GetErrcodeDescription", {"op": "describe", "code": int(code)},
                                       call_limit(self.timeout_ms)))
+
+    def make_zpj(self, basfile: str | os.PathLike[str]) -> None:
+        """``ZMC_MakeOneFileZpj`` on ``basfile`` as a download makes it (no controller); raises
+        the library's error (a name over 25 bytes: 20013, another ending: 20011) or
+        :class:`ZmotionError` when the basdir it hands back is not the file's folder."""
+        self.child.request("ZMC_MakeOneFileZpj", {"op": "probe", "basfile": os.fspath(basfile)},
+                           call_limit(self.timeout_ms))
 
     def pack(self, basfile: Path, zarfile: Path) -> None:
         """Pack offline (``ZMC_MakeOneFileZpj`` + ``ZMC_MakeZar2``) into ``zarfile``."""
@@ -362,8 +369,8 @@ class RemoteConnection:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _call(self, method: str, *args: Any, limit: float | None = None) -> Any:
-        call = _CALL_NAMES[method]
+    def _call(self, method: str, *args: Any, limit: float | None = None, call: str | None = None) -> Any:
+        call = call or _CALL_NAMES[method]
         if not self.open:
             raise ZmotionError(call, 30002, "the connection is closed")
         got = self.z.child.request(call, {"op": "conn", "h": self.hid, "method": method, "args": list(args)},
@@ -427,8 +434,10 @@ class RemoteConnection:
     def bas_down(self, basfile: str | os.PathLike[str], rom: bool = False) -> None:
         """Download a staged ``.bas`` (:mod:`hil.zmotion.packing`) as ``ZAux_BasDown`` does, then
         ``ZMC_Resume`` (within :data:`DOWNLOAD_LIMIT_S`)."""
-        self.z.require("ZMC_MakeZarAndDown2" if rom else "ZMC_MakeZarAndRamRun2")
-        got = self._call("bas_down", os.fspath(basfile), bool(rom), limit=DOWNLOAD_LIMIT_S)
+        down = "ZMC_MakeZarAndDown2" if rom else "ZMC_MakeZarAndRamRun2"
+        self.z.require(down)
+        got = self._call("bas_down", os.fspath(basfile), bool(rom), limit=DOWNLOAD_LIMIT_S,
+                         call=f"the download (ZMC_MakeOneFileZpj, {down}, ZMC_Resume)")
         self.resume_error = got.get("resume_error")
 
     def get4x(self, start: int, count: int) -> list[int]:

@@ -263,14 +263,17 @@ def read_dpos(conn: Connection) -> list[float]:
 
 
 def read_axes(conn: Connection, axes: list[int]) -> tuple[list[float] | None, str]:
-    """DPOS of ``axes`` for the "nothing moved" check: ``?*DPOS``, else ``?DPOS(a) DPOS(b) ...``
-    (a controller or library that does not answer ``?*DPOS``). Returns (values, how), or
-    (None, why) when neither is answered: the check is then reported as not made."""
+    """DPOS of ``axes`` for the "nothing moved" check: ``?*DPOS`` when it holds every one of
+    ``axes``, else ``?DPOS(a) DPOS(b) ...`` (a controller or library that does not answer
+    ``?*DPOS``, or answers fewer axes). Returns (values, how), or (None, why) when neither is
+    answered: the check is then reported as not made."""
+    need = max(axes) + 1 if axes else 1
     try:
         got = read_dpos(conn)
-        if got:
+        if len(got) >= need:  # every axis the program drives, or it is not the check
             return got, "?*DPOS"
-        why = "?*DPOS answered nothing"
+        why = f"?*DPOS answered {len(got)} values, the program drives axes up to {need - 1}" if got else \
+            "?*DPOS answered nothing"
     except ZmotionError as exc:
         why = f"?*DPOS: {exc}"
     if axes:

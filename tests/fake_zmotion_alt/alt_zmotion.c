@@ -433,7 +433,10 @@ static int32 load_program(ZMC_HANDLE h, void *zpj, const char *basdir, int rom) 
             msg_push(c, "SERVO_PERIOD=1000");
             msg_push(c, "WARN: file \"trot.bas\" line 3: zmc-gait banner is printed later");
         }
-        if (enveq("ALT_MSG_STALE", "after") && c->banner[0]) msg_push(c, c->banner); /* an earlier run's */
+        if (enveq("ALT_MSG_STALE", "after") && c->banner[0]) { /* an earlier run's lines */
+            msg_push(c, c->banner);
+            msg_push(c, "zmc-gait: released");
+        }
         if (enveq("ALT_REFUSE", "1")) {
             msg_push(c, "zmc-gait: refused: EtherCAT found 1 nodes, robot file needs 2");
             c->running = 0;
