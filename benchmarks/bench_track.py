@@ -5,7 +5,8 @@ in the same process, is one evaluation of the planned foot path at every
 measured point (pulse interpolation, decode, inverse linkage, FK: the least any
 comparison with the plan must compute).  Prints best-of-N wall times and the
 ratios (alignment = coarse FFT match + least_squares with a Kabsch solve per
-evaluation; parse = reading the CSV).
+evaluation; parse = reading the CSV; leg check = the alignment repeated against the table's other
+legs, which `zmc-gait track` runs to refuse a recording of another leg).
 
     python benchmarks/bench_track.py
 """
@@ -45,23 +46,26 @@ def main(repeat: int = 7) -> None:
         prog = generate(default_robot(), "quintic", TrajectoryParams(), get_gait("trot"), template="trot",
                         cycles=10, dt=0.01, leg="LH", allow_violations=False, strict=True)
         atomic_write_many(prog.files(Path(d) / "trot.bas"))
-        plan = tk.load_plan(Path(d) / "trot.bas", "LH")
+        plan, others = tk.load_plans(Path(d) / "trot.bas", "LH")
     text = EXAMPLE.read_text()
     t_parse, measured = best_of(lambda: tk.read_measured(text), repeat)
     tau = measured.t - measured.t[0]
     t_fk, _ = best_of(lambda: bare_fk(plan, tau), repeat * 10)
     t_align, _ = best_of(lambda: tk.align(plan, measured), repeat)
     t_track, result = best_of(lambda: tk.track(plan, measured), repeat)
+    t_legs, checked = best_of(lambda: tk.track(plan, measured, others=others), repeat)
+    assert checked.trusted and checked.overall == result.overall  # the leg check changes no figure
     n = measured.t.size
     print(f"track on {EXAMPLE.name}: {n} points, {len(result.cycles)} cycles, "
           f"RMS deviation {result.overall.rms_d:.3f} mm")
     print(f"{'what':<34}{'best, ms':>10}{'x bare FK':>11}")
     for name, t in (("bare FK of the plan (baseline)", t_fk), ("parse the CSV", t_parse),
                     ("align (time, clock, frame)", t_align), ("track (align + report)", t_track),
-                    ("parse + track", t_parse + t_track)):
+                    (f"track + leg check ({len(others)} other legs)", t_legs),
+                    ("parse + track + leg check", t_parse + t_legs)):
         print(f"{name:<34}{t * 1e3:>10.2f}{t / t_fk:>11.1f}")
-    print(f"throughput: {n / (t_parse + t_track):,.0f} points/s ({np.ptp(measured.t) / (t_parse + t_track):.0f}x "
-          f"the recording's duration)")
+    print(f"throughput (zmc-gait track: parse + track + leg check): {n / (t_parse + t_legs):,.0f} points/s "
+          f"({np.ptp(measured.t) / (t_parse + t_legs):.0f}x the recording's duration)")
 
 
 if __name__ == "__main__":
