@@ -252,6 +252,12 @@ def _check_generate_args(template: str, cycles: int, leg: str) -> None:
         raise ParameterError(f"leg must be one of {', '.join(LEG_NAMES)}, got {leg!r}")
 
 
+def _trajectory_for(robot: Robot, kind: str, params: TrajectoryParams, template: str) -> Trajectory:
+    """The path the feet play: the single-leg experiment plays the paper's path from the rest foot;
+    a gait is placed on the robot (:func:`codegen.gait.place`)."""
+    return PlacedTrajectory(make(kind, params), 0.0) if template == "single-leg" else place(robot, make(kind, params))
+
+
 def _played_table(robot: Robot, trajectory: Trajectory, play_gait: Gait, dt: float, template: str,
                   leg: str) -> PulseTable:
     """The pulse table the program plays: every axis, or the single leg's two."""
@@ -405,10 +411,13 @@ def generate(
     The feet play the trajectory placed on the robot (:func:`codegen.gait.place`).
     """
     _check_generate_args(template, cycles, leg)
-    # the single-leg experiment plays the paper's path from the rest foot; a gait is placed on the robot
-    trajectory = PlacedTrajectory(make(kind, params), 0.0) if template == "single-leg" else place(robot, make(kind, params))
+    trajectory = _trajectory_for(robot, kind, params, template)
     play_gait = _single_leg_gait(params.duty) if template == "single-leg" else gait
-    table = _played_table(robot, trajectory, play_gait, dt, template, leg)
+    try:
+        table = _played_table(robot, trajectory, play_gait, dt, template, leg)
+    except UnreachableError as exc:  # say whether a lower lift fits, and how high it may be
+        rebuild = lambda p: _trajectory_for(robot, kind, p, template)  # noqa: E731
+        raise with_lift_hint(exc, robot, rebuild, params, play_gait, dt) from None
     model = ControllerModel.from_robot(robot)
     req = requirements_for(robot, template, table, modbus)
     check_fits(model, req)

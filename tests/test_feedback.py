@@ -119,6 +119,16 @@ def test_many_retries_suggest_the_baud_rate_unless_it_was_given():
 # ----------------------------------------------------------------------------- messages
 
 
+def test_a_lift_too_high_names_the_highest_lift_that_fits(tmp_path):
+    r = entry_run("generate", "--lift", "200", "-o", str(tmp_path / "x.bas"))
+    err = one_line_error(r)
+    assert r.exit_code == 2 and "lift H = 200 mm is too high" in err
+    best = float(re.search(r"highest lift that fits these settings is ([0-9.]+) mm", err).group(1))
+    assert not list(tmp_path.iterdir())
+    assert entry_run("generate", "--lift", f"{best:.1f}", "--dry-run").exit_code == 0
+    assert entry_run("generate", "--lift", f"{best + 0.1:.1f}", "--dry-run").exit_code == 2
+
+
 def test_largest_lift_is_none_when_the_lift_is_not_the_problem():
     robot, gait = default_robot(), get_gait("trot")
     params = TrajectoryParams(h1=robot.leg.h1)
@@ -155,6 +165,7 @@ def test_generate_refuses_a_program_name_that_is_not_bas(tmp_path):
     (("plot", "--figure", "paths", "-o", "{d}/p.png"), ["p.png"]),
     (("compare", "--plot", "{d}/c.svg", "-o", "{d}/c.txt"), ["c.svg", "c.txt"]),
     (("sample", "-o", "{d}/s.csv"), ["s.csv"]),
+    (("robot", "init", "{d}/r.toml"), ["r.toml"]),
 ])
 def test_every_written_file_is_announced_the_same_way(tmp_path, args, files):
     r = entry_run(*[a.format(d=tmp_path) for a in args])
