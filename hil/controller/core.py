@@ -9,6 +9,9 @@ documenting the state it owns; all state is created in :meth:`SimulatedControlle
 * :mod:`.ops` -- the op builder (IR -> closures);
 * :mod:`.memory` -- TABLE, MODBUS_REG, inputs and outputs;
 * :mod:`.trace` -- segment logs and the rendered :class:`~.trace.Trace`;
+* :mod:`.readback` -- stop reasons and motion-buffer read-backs (MTYPE, ENDMOVE, ...);
+* :mod:`.signals` -- timers, input scans, READ_BIT, CRC16;
+* :mod:`.scope` -- SCOPE / TRIGGER captures into TABLE;
 * :mod:`.contract` -- the names shared with the compiler.
 """
 
@@ -30,7 +33,10 @@ from .memory import MemoryMixin
 from .ops import OpBuilderMixin
 from .periodic import PeriodicMixin
 from .planner import MAX_POS, MotionMixin, _Queue
+from .readback import ReadbackMixin
 from .scheduler import _DEAD, _READY, SchedulerMixin, _Halt, _Task
+from .scope import ScopeMixin
+from .signals import SignalsMixin
 from .trace import Trace, TraceMixin
 
 __all__ = ["SimulatedController", "Trace", "controller_for"]
@@ -42,7 +48,7 @@ _ATYPE = N.PID["ATYPE"]
 
 
 class SimulatedController(SchedulerMixin, StreamMixin, PeriodicMixin, MotionMixin, OpBuilderMixin, MemoryMixin,
-                          TraceMixin, DevicesMixin, BusMixin):
+                          TraceMixin, DevicesMixin, BusMixin, ReadbackMixin, SignalsMixin, ScopeMixin):
     """A ZMC432 simulated tick by tick in simulated time.
 
     Args:
@@ -265,6 +271,8 @@ class SimulatedController(SchedulerMixin, StreamMixin, PeriodicMixin, MotionMixi
             return self._cur_pos(axis)
         if pid == _IDLEP:
             return -1.0 if self._axis_idle(axis) else 0.0
+        if name.upper() in N.COMPUTED_PARAMS:  # read-backs computed when read (hil.controller.readback)
+            return float(self._env["_fn"](name.upper(), axis))
         return self._par[pid][axis]
 
 
@@ -357,12 +365,15 @@ class SimulatedController(SchedulerMixin, StreamMixin, PeriodicMixin, MotionMixi
 
 
 def controller_for(robot: Any, servo_period: float | None = None,
-                   missing_drives: tuple[int, ...] | list[int] = (), axes: int | None = None) -> SimulatedController:
+                   missing_drives: tuple[int, ...] | list[int] = (), axes: int | None = None,
+                   io: tuple[int, int] | None = None) -> SimulatedController:
     """A SimulatedController set up as a robot file says: enough axes for its axis map (at least 8),
     its servo period (s) and motion buffer, and its EtherCAT bus (:func:`hil.controller.bus.bus_for`:
     one drive per bus node; ``missing_drives`` are node indexes that do not answer the scan).
     ``servo_period`` overrides the robot's; ``axes`` the axis count (e.g. ``robot.controller.max_axes``
-    for a user's program that uses axis numbers up to 31).
+    for a user's program that uses axis numbers up to 31); ``io`` the digital ``(inputs, outputs)``,
+    default the robot's ``controller.inputs`` / ``controller.outputs`` (expansion I/O such as ZIO
+    modules are I/O numbers beyond the built-in 24/12: declare the larger map there or with ``io``).
 
     Raises:
         ValueError: a missing drive that is not a node of the robot's bus.
@@ -374,9 +385,10 @@ def controller_for(robot: Any, servo_period: float | None = None,
     n_axes = max(8, max((m.axis for m in robot.motors), default=0) + 1)
     if axes is not None:
         n_axes = max(n_axes, int(axes))
+    n_in, n_out = (ctl.inputs, ctl.outputs) if io is None else io
     c = SimulatedController(axes=n_axes,
                             servo_period=ctl.servo_period_s if servo_period is None else servo_period,
-                            buffer_capacity=ctl.motion_buffer)
+                            buffer_capacity=ctl.motion_buffer, n_inputs=int(n_in), n_outputs=int(n_out))
     c.bus = bus
     c.bus.reset()
     return c

@@ -19,7 +19,7 @@ from hil.zbasic import names as N
 from hil.zbasic.runtime_math import BasicRuntimeError, format_number
 
 from .bus import BUS_ATYPES, EthercatBus
-from .planner import _LINREL, MAX_POS
+from .planner import _LINREL, _MOP, MAX_POS
 from .scheduler import _DEAD, _STOP, _UNTIL, _Task
 
 if TYPE_CHECKING:
@@ -44,6 +44,12 @@ MAX_IO_NUMBER = 4095
 SERIAL_CHANNELS = (0, 1, 2)
 #: bytes a virtual port keeps for the host to read (the oldest are dropped beyond it)
 PORT_TX_LIMIT = 1 << 20
+
+
+def _strcomp(a: Any, b: Any) -> float:
+    """STRCOMP: strcmp's sign (assumed): 0 equal, -1 / 1 before / after."""
+    x, y = _text_bytes(a), _text_bytes(b)
+    return float((x > y) - (x < y))
 
 
 def _text_bytes(v: Any) -> bytes:
@@ -105,6 +111,9 @@ class DevicesMixin:
         self._inverted: set[int] = set()
         self._node_io: dict[int, float] = {}  # NODE_IO(0, node) = first I/O number (stored)
         self.modbus_bits = bytearray(N.MODBUS_BITS)  # MODBUS_BIT(i)
+        self._ctl_table = self._ctl_handlers()
+        self._signals_reset()  # timers, input scans (hil.controller.signals)
+        self._scope_reset()  # SCOPE / TRIGGER (hil.controller.scope)
         ports = getattr(self, "ports", None)
         if ports is None:
             self.ports: dict[int, VirtualPort] = {}
@@ -138,49 +147,73 @@ class DevicesMixin:
                 return float(int(self.tick * self.servo_period + 1e-9) % 86400)
             return sysv[sid]
 
-        def _fn(name: str, *args: float) -> float:
-            if name == "AXISSTATUS":
-                return self._axisstatus(self._axis(args[0]))
-            if name == "DRIVE_STATUS":
-                return self._drive_status(self._axis(args[0]))
-            if name == "PROC_STATUS":
-                n = int(args[0])
-                if not 0 <= n < self.max_tasks:
-                    raise BasicRuntimeError(f"PROC_STATUS({n}): task number out of range 0..{self.max_tasks - 1}")
-                tk = self._tasks.get(n)
-                return 1.0 if tk is not None and tk.state != _DEAD else 0.0
-            if name == "SYS_ZFEATURE":
-                sel = int(args[0])
-                if sel in (0, 1):
-                    return float(self.axes)
-                raise BasicRuntimeError(f"SYS_ZFEATURE({sel}) is not modelled (0 and 1: the axis count)")
-            if name in N.STRING_FUNCTIONS:
-                texts = [_text_bytes(a) for a in args]
-                if name == "STRLEN":
-                    return float(len(texts[0]))
-                if name == "STRCOMP":  # strcmp's sign (assumed): 0 equal, -1 / 1 before / after
-                    return float((texts[0] > texts[1]) - (texts[0] < texts[1]))
-                return float(texts[0].find(texts[1]))  # STRFIND: first index, -1 when absent
-            if name == "MODBUS_BIT":
-                return float(self.modbus_bits[self._mbit_index(args[0])])
-            if name == "MODBUS_IEEE":
-                j = self._mieee_index(args[0])
-                regs = self.modbus_regs
-                return registers_float(regs[j], regs[j + 1])
-            if name == "LOADED":
-                return -1.0 if self._group_loaded((self._axis(args[0]),)) else 0.0
-            if name == "NODE_IO":
-                self._slot0("NODE_IO", args[0])
-                return self._node_io.get(int(args[1]), 0.0)
-            return self._bus_fn(name, args)
+        table = self._fn_table()
+
+        def _fn(name: str, *args: Any) -> float:
+            return table[name](*args)
 
         return {"_sys": _sys, "_fn": _fn}
 
+    def _fn_table(self) -> dict[str, Callable[..., float]]:
+        """Device function name -> ``f(*args) -> value`` (``_fn(name, args...)`` in compiled expressions)."""
+        axis = self._axis
+        table: dict[str, Callable[..., float]] = {
+            name: (lambda *args, name=name: self._bus_fn(name, args))
+            for name in ("NODE_COUNT", "NODE_AXIS_COUNT", "NODE_INFO")}
+        table.update({
+            "AXISSTATUS": lambda a: self._axisstatus(axis(a)),
+            "DRIVE_STATUS": lambda a: self._drive_status(axis(a)),
+            "PROC_STATUS": self._proc_status,
+            "SYS_ZFEATURE": self._sys_zfeature,
+            "STRLEN": lambda a: float(len(_text_bytes(a))),
+            "STRCOMP": _strcomp,
+            "STRFIND": lambda a, b: float(_text_bytes(a).find(_text_bytes(b))),  # first index, -1 when absent
+            "MODBUS_BIT": lambda x: float(self.modbus_bits[self._mbit_index(x)]),
+            "MODBUS_IEEE": self._modbus_ieee,
+            "NODE_IO": self._node_io_of,
+            "INVERT_IN": self._inverted_of,
+        })
+        for name, f in self._readback_fns().items():  # motion read-backs of one axis (hil.controller.readback)
+            table[name] = lambda a, f=f: f(axis(a))
+        table.update(self._signal_fns())  # timers, input scans, bits, CRC (hil.controller.signals)
+        return table
+
+    def _proc_status(self, x: float) -> float:
+        n = int(x)
+        if not 0 <= n < self.max_tasks:
+            raise BasicRuntimeError(f"PROC_STATUS({n}): task number out of range 0..{self.max_tasks - 1}")
+        tk = self._tasks.get(n)
+        return 1.0 if tk is not None and tk.state != _DEAD else 0.0
+
+    def _sys_zfeature(self, x: float) -> float:
+        sel = int(x)
+        if sel in (0, 1):
+            return float(self.axes)
+        raise BasicRuntimeError(f"SYS_ZFEATURE({sel}) is not modelled (0 and 1: the axis count)")
+
+    def _modbus_ieee(self, x: float) -> float:
+        j = self._mieee_index(x)
+        regs = self.modbus_regs
+        return registers_float(regs[j], regs[j + 1])
+
+    def _node_io_of(self, slot: float, node: float) -> float:
+        self._slot0("NODE_IO", slot)
+        return self._node_io.get(int(node), 0.0)
+
+    def _inverted_of(self, x: float) -> float:
+        """``INVERT_IN(n)`` read: 1 when input n is inverted, else 0 [manual p.152]."""
+        n = int(x)
+        if not 0 <= n <= MAX_IO_NUMBER:
+            raise BasicRuntimeError(f"INVERT_IN({n}) out of range 0..{MAX_IO_NUMBER}")
+        return 1.0 if n in self._inverted else 0.0
+
     def _axisstatus(self, a: int) -> float:
-        """AXISSTATUS of axis ``a``: bit 2 (4) when it has an EtherCAT ATYPE and cannot move."""
+        """AXISSTATUS of axis ``a``: bit 2 (4) when it has an EtherCAT ATYPE and cannot move, bit 23
+        (8388608) while its motion buffer is paused (MOVE_PAUSE) [manual p.124]."""
+        v = self._paused_bit(a)
         if a in self._bus_atype and self._bus_move_problem(a) is not None:
-            return AXISSTATUS_REMOTE
-        return 0.0
+            return v + AXISSTATUS_REMOTE
+        return v
 
     def _drive_status(self, a: int) -> float:
         """CiA 402 status word of the drive of EtherCAT axis ``a`` (assumed values, see names.DRIVE_STATUS)."""
@@ -243,52 +276,94 @@ class DevicesMixin:
             self._io_version += 1
 
     def _ctl(self, t: Any, name: str, vals: tuple, ax: int | None, text: str | None) -> float | None:
-        if name in ("SLOT_SCAN", "SLOT_START", "SDO_WRITE", "DRIVE_CLEAR", "DATUM"):
-            return self._bus_cmd(t, name, vals, ax)
-        if name == "MODBUS_BIT":
-            self.modbus_bits[self._mbit_index(vals[0])] = 1 if vals[1] else 0
-            return None
-        if name == "MODBUS_IEEE":
-            j = self._mieee_index(vals[0])
-            try:
-                lo, hi = float_registers(vals[1])
-            except OverflowError:
-                raise BasicRuntimeError(f"MODBUS_IEEE({j}) = {format_number(vals[1])}: beyond a 32-bit float") from None
-            self.modbus_regs[j] = lo
-            self.modbus_regs[j + 1] = hi
-            return None
-        if name == "SLOT_STOP":
-            self._slot0(name, vals[0])
-            self.bus.started = False
-            return -1.0
-        if name == "NODE_IO":
-            self._slot0(name, vals[0])
-            node = int(vals[1])
-            if self.bus.node(node) is None:
-                raise BasicRuntimeError(f"NODE_IO(0, {node}): no such node (the scan found {len(self.bus.found)})")
-            self._node_io[node] = float(vals[2])
-            return None
-        if name == "INVERT_IN":
-            self._invert_in(int(vals[0]), vals[1])
-            return None
-        if name == "DISABLE_GROUP":
-            for v in vals:
-                self._axis(v)  # checked; coupling of axis errors in a group is not modelled
-            return None
-        if name == "SETCOM":
-            ch = int(vals[4]) if len(vals) > 4 else 0
-            self.port(ch).setcom = tuple(vals)
-            return None
-        if name == "PUTCHAR":
-            c = int(vals[1])
+        """Run controller command ``name``; the value is the task's new RETURN (None: unchanged)."""
+        handler = self._ctl_table.get(name)
+        if handler is None:  # pragma: no cover - the compiler emits only the commands of the table
+            raise BasicRuntimeError(f"internal: unknown controller command {name}")
+        return handler(t, vals, ax, text)
+
+    def _ctl_handlers(self) -> dict[str, Callable[..., float | None]]:
+        """Controller command name -> ``handler(task, values, axis, text) -> RETURN or None``."""
+        bus = {name: (lambda t, vals, ax, text, name=name: self._bus_cmd(t, name, vals, ax))
+               for name in ("SLOT_SCAN", "SLOT_START", "SDO_WRITE", "DRIVE_CLEAR", "DATUM")}
+        return {
+            **bus,
+            "MODBUS_BIT": self._ctl_modbus_bit, "MODBUS_IEEE": self._ctl_modbus_ieee,
+            "SLOT_STOP": self._ctl_slot_stop, "NODE_IO": self._ctl_node_io,
+            "INVERT_IN": lambda t, vals, ax, text: self._invert_in(int(vals[0]), vals[1]),
+            "DISABLE_GROUP": self._ctl_disable_group, "SETCOM": self._ctl_setcom,
+            "PUTCHAR": self._ctl_putchar, "PRINT#": self._ctl_print_ch,
+            "OP": lambda t, vals, ax, text: self._set_op_bits(vals),
+            "MOVE_PAUSE": lambda t, vals, ax, text: self._ctl_pause(t, int(vals[0]) if vals else 0),
+            "MOVE_RESUME": self._ctl_resume,
+            "IN_SCAN": lambda t, vals, ax, text: (self._in_scan(*vals), None)[1],
+            "TIMER_START": lambda t, vals, ax, text: self._timer_start(vals[0], vals[1]),
+            "TIMER_STOP": lambda t, vals, ax, text: self._timer_stop(vals[0]),
+            "SCOPE": lambda t, vals, ax, text: self._scope_set(vals),
+            "TRIGGER": lambda t, vals, ax, text: self._scope_trigger(),
+            "PRINT_MAX": lambda t, vals, ax, text: self._emit(self.max_text(), t),
+        }
+
+    def _ctl_modbus_bit(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        self.modbus_bits[self._mbit_index(vals[0])] = 1 if vals[1] else 0
+
+    def _ctl_modbus_ieee(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        j = self._mieee_index(vals[0])
+        try:
+            lo, hi = float_registers(vals[1])
+        except OverflowError:
+            raise BasicRuntimeError(f"MODBUS_IEEE({j}) = {format_number(vals[1])}: beyond a 32-bit float") from None
+        self.modbus_regs[j] = lo
+        self.modbus_regs[j + 1] = hi
+
+    def _ctl_slot_stop(self, t: Any, vals: tuple, ax: Any, text: Any) -> float:
+        self._slot0("SLOT_STOP", vals[0])
+        self.bus.started = False
+        return -1.0
+
+    def _ctl_node_io(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        self._slot0("NODE_IO", vals[0])
+        node = int(vals[1])
+        if self.bus.node(node) is None:
+            raise BasicRuntimeError(f"NODE_IO(0, {node}): no such node (the scan found {len(self.bus.found)})")
+        self._node_io[node] = float(vals[2])
+
+    def _ctl_disable_group(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        for v in vals:
+            self._axis(v)  # checked; coupling of axis errors in a group is not modelled
+
+    def _ctl_setcom(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        ch = int(vals[4]) if len(vals) > 4 else 0
+        self.port(ch).setcom = tuple(vals)
+
+    def _ctl_putchar(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        """``PUTCHAR #ch, v1, v2, ...``: one byte per value; an array sends its text (up to its 0)
+        [manual p.159; several values: not in manual V2.7, as a published program uses it]."""
+        out = bytearray()
+        for v in vals[1:]:
+            if isinstance(v, list):
+                out += _text_bytes(v)
+                continue
+            c = int(v)
             if not 0 <= c <= 255:
                 raise BasicRuntimeError(f"PUTCHAR value {c} out of range 0..255")
-            self.port(int(vals[0])).send(bytes([c]))
-            return None
-        if name == "PRINT#":
-            self.port(int(vals[0])).send((text or "").encode("gb18030", "replace") + b"\r\n")
-            return None
-        raise BasicRuntimeError(f"internal: unknown controller command {name}")  # pragma: no cover
+            out.append(c)
+        self.port(int(vals[0])).send(bytes(out))
+
+    def _ctl_print_ch(self, t: Any, vals: tuple, ax: Any, text: str | None) -> None:
+        self.port(int(vals[0])).send((text or "").encode("gb18030", "replace") + b"\r\n")
+
+    def _ctl_pause(self, t: Any, mode: int) -> None:
+        """MOVE_PAUSE(mode) on the task's BASE group [manual p.53]."""
+        self._marks_on = True  # (e.g. sent online): the PT streaming shortcuts do not see a pause
+        for q in self._group_queues(t.group):
+            self._pause_queue(q, mode)
+        self._version += 1
+
+    def _ctl_resume(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
+        """MOVE_RESUME on the task's BASE group [manual p.54]."""
+        for q in self._group_queues(t.group):
+            self._resume_queue(q)
 
     def _print_formatter(self, items: list[tuple[str, Any]]) -> Callable:
         """``fmt(t) -> str`` for PRINT items (the console's format: ``,`` a tab, ``;`` or nothing: nothing)."""
@@ -364,6 +439,8 @@ def _d_ctl(C: Any, ins: Instr, pc: int) -> Callable:
     f = C._lam(es, tuple_=True) if es else None
     fa = C._lam([ax]) if ax is not None else None
     fmt = C._print_formatter(items) if items is not None else None
+    if name == "MOVE_OP":
+        return _move_op(C, f, nxt)
 
     def o_ctl(t, f=f, fa=fa, name=name, fmt=fmt, nxt=nxt):
         vals = f(t, t.L) if f is not None else ()
@@ -373,6 +450,15 @@ def _d_ctl(C: Any, ins: Instr, pc: int) -> Callable:
             t.ret = r
         return nxt
     return o_ctl
+
+
+def _move_op(C: Any, f: Callable, nxt: int) -> Callable:
+    """``MOVE_OP(n, v)`` / ``MOVE_OP(first, last, value[, mask])``: an output set from the BASE group's
+    motion buffer when the moves before it are done [manual p.55]; blocks on a full buffer like a move."""
+
+    def o_moveop(t, f=f, nxt=nxt):
+        return C._op_move(t, _MOP, f(t, t.L), None, nxt)
+    return o_moveop
 
 
 def _d_get_ch(C: Any, ins: Instr, pc: int) -> Callable:

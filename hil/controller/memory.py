@@ -15,7 +15,37 @@ from hil.zbasic.runtime_math import BasicRuntimeError
 
 from .contract import runtime_names
 
-__all__ = ["MemoryMixin"]
+__all__ = ["MemoryMixin", "io_bits", "io_range"]
+
+#: the hint of an I/O number past the controller's I/O
+MORE_IO = " (expansion I/O: declare more with the robot file's controller.inputs/outputs or hil sim --io)"
+
+#: most I/O one IN(a, b) / OP(a, b, v) covers: the bits of one 32-bit value [manual p.150, p.152]
+IO_RANGE_BITS = 32
+
+
+def io_range(name: str, n: int, args: tuple) -> range:
+    """The I/O numbers of ``IN(first, last)`` / ``OP(first, last, ...)`` (``()``: 0..31 or fewer), checked
+    against the ``n`` I/O the controller has."""
+    if not args:
+        return range(min(n, IO_RANGE_BITS))
+    a, b = (int(args[0]), int(args[1]))
+    if not 0 <= a <= b < n:
+        raise BasicRuntimeError(f"{name}({a}, {b}): the range must be first <= last within 0..{n - 1}")
+    if b - a >= IO_RANGE_BITS:
+        raise BasicRuntimeError(f"{name}({a}, {b}): at most {IO_RANGE_BITS} I/O in one value")
+    return range(a, b + 1)
+
+
+def io_bits(levels: Any, name: str, args: tuple) -> float:
+    """``IN(first, last)`` / ``OP(first, last)`` / ``IN()``: the levels as the bits of one integer, the
+    first I/O in bit 0 [manual p.150, p.152]."""
+    r = io_range(name, len(levels), args)
+    v = 0
+    for k, i in enumerate(r):
+        if levels[i]:
+            v |= 1 << k
+    return float(v)
 
 
 class MemoryMixin:
@@ -33,6 +63,7 @@ class MemoryMixin:
         par = self._par
         nax = self.axes
         R = BasicRuntimeError
+        more_io = MORE_IO
 
         def _tab(x: float) -> float:
             i = int(x)
@@ -40,17 +71,21 @@ class MemoryMixin:
                 return table.item(i)
             raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
 
-        def _in(x: float) -> float:
-            i = int(x)
+        def _in(*x: float) -> float:
+            if len(x) != 1:
+                return io_bits(inputs, "IN", x)
+            i = int(x[0])
             if 0 <= i < nin:
                 return 1.0 if inputs[i] else 0.0
-            raise R(f"IN({i}) out of range 0..{nin - 1}")
+            raise R(f"IN({i}) out of range 0..{nin - 1}{more_io}")
 
-        def _op(x: float) -> float:
-            i = int(x)
+        def _op(*x: float) -> float:
+            if len(x) != 1:
+                return io_bits(outputs, "OP", x)
+            i = int(x[0])
             if 0 <= i < nout:
                 return 1.0 if outputs[i] else 0.0
-            raise R(f"OP({i}) out of range 0..{nout - 1}")
+            raise R(f"OP({i}) out of range 0..{nout - 1}{more_io}")
 
         def _mreg(x: float) -> float:
             i = int(x)
@@ -93,7 +128,7 @@ class MemoryMixin:
             raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
 
         def _inx(i: int) -> float:
-            raise R(f"IN({i}) out of range 0..{nin - 1}")
+            raise R(f"IN({i}) out of range 0..{nin - 1}{more_io}")
 
         self._env_names = runtime_names(_MATH_ENV)
         env.update(_INP=memoryview(inputs), _NIN=nin, _inx=_inx, _TM=memoryview(table), _TN=tsize, _tabx=_tabx, _tab=_tab, _in=_in, _op=_op, _mreg=_mreg, _mlong=_mlong, _par=_par, _dpos=_dpos,
@@ -115,10 +150,37 @@ class MemoryMixin:
         self.modbus_regs[j] = iv & 0xFFFF
         self.modbus_regs[j + 1] = iv >> 16
 
+    def _set_op_bits(self, vals: tuple) -> None:
+        """``OP(first, last, value[, mask])``: outputs first..last from the bits of ``value`` (bit 0 is
+        ``first``), only where ``mask`` has a 1 when it is given [manual p.152]."""
+        r = io_range("OP", self.n_outputs, vals[:2])
+        value = int(vals[2])
+        mask = int(vals[3]) if len(vals) > 3 else -1
+        for k, i in enumerate(r):
+            if mask >> k & 1:
+                self.outputs[i] = value >> k & 1
+        self._io_version += 1
+
+    def _check_op_values(self, vals: tuple) -> None:
+        """Check the outputs of a MOVE_OP before it goes into the buffer (its errors are located there)."""
+        if len(vals) == 2:
+            j = int(vals[0])
+            if not 0 <= j < self.n_outputs:
+                raise BasicRuntimeError(f"MOVE_OP({j}) out of range 0..{self.n_outputs - 1}")
+        else:
+            io_range("MOVE_OP", self.n_outputs, vals[:2])
+
+    def _apply_op_values(self, vals: tuple) -> None:
+        """Set the outputs of a MOVE_OP (``(n, v)`` or ``(first, last, value[, mask])``) as OP does."""
+        if len(vals) == 2:
+            self._set_op(vals[0], vals[1])
+        else:
+            self._set_op_bits(vals)
+
     def _set_op(self, i: float, v: float) -> None:
         j = int(i)
         if not 0 <= j < self.n_outputs:
-            raise BasicRuntimeError(f"OP({j}) out of range 0..{self.n_outputs - 1}")
+            raise BasicRuntimeError(f"OP({j}) out of range 0..{self.n_outputs - 1}{MORE_IO}")
         self.outputs[j] = 1 if v else 0
         self._io_version += 1
 

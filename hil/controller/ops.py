@@ -131,6 +131,9 @@ class OpBuilderMixin:
                 f"and (_j := int(_b)) == _b else {generic})")
 
     def _build(self, unit: Unit) -> list[Callable]:
+        if getattr(self, "_marks_prog", None) is not self._program:  # once per loaded program
+            self._marks_prog = self._program
+            self._marks_on = self._program_uses_marks(self._program)  # (hil.controller.readback)
         code: list[Callable] = []
         for pc, ins in enumerate(unit.code):
             try:
@@ -259,7 +262,7 @@ def _b_move(C: Any, ins: Instr, pc: int) -> Callable:
     kind = _MOVE_KIND[name]
     f = C._lam(es, tuple_=True)  # (also for the PT ops below: reports "too complex" as always)
     fa = C._lam([ax]) if ax is not None else None
-    if fa is None and kind <= _PTREL and len(es) >= 2:
+    if fa is None and kind <= _PTREL and len(es) >= 2 and not C._marks_on:  # (marks: every move via _op_move)
         if es[0].const is not None and math.isfinite(es[0].const) and round(es[0].const) >= 1:
             return _ptmove_const(C, kind, es, nxt)
         return _ptmove(C, kind, es, nxt)

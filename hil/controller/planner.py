@@ -25,8 +25,8 @@ from .trace import PtLog, TrapRecord
 
 __all__ = ["MAX_POS", "MotionMixin", "MotionQueue", "Segment"]
 
-# move kinds (PT kinds first: ``kind <= _PTREL`` means a PT move)
-_PTABS, _PTREL, _LINABS, _LINREL, _MDELAY = range(5)
+# move kinds (PT kinds first: ``kind <= _PTREL`` means a PT move); _MOP: a MOVE_OP output in the buffer
+_PTABS, _PTREL, _LINABS, _LINREL, _MDELAY, _MOP = range(6)
 _MOVE_KIND = {"MOVE_PTABS": _PTABS, "MOVE_PT": _PTREL, "MOVEABS": _LINABS, "MOVE": _LINREL, "MOVE_DELAY": _MDELAY}
 
 #: positions (user units) beyond this are refused (keeps every profile computation finite)
@@ -35,6 +35,12 @@ MAX_POS = 1e15
 _SPEED = N.PID["SPEED"]
 _ACCEL = N.PID["ACCEL"]
 _DECEL = N.PID["DECEL"]
+_MARK = N.PID["MOVE_MARK"]
+_STOPREASON = N.PID["AXIS_STOPREASON"]
+#: AXIS_STOPREASON bit latched when CANCEL / RAPIDSTOP stops a moving axis (AXISSTATUS bit 11, manual p.124)
+STOP_CANCEL = 2048
+#: MotionQueue.hold: running, pause after the current move, pause where the mark changes, paused [p.53-54]
+_RUN, _HOLD_AFTER, _HOLD_MARK, _PAUSED = range(4)
 
 
 @dataclass(slots=True)
@@ -55,6 +61,7 @@ class Segment:
         log: its trace record (:class:`PtLog` of its axes for PT, :class:`TrapRecord` for MOVE, None for a delay).
         idx: its index in ``log`` (PT only).
         prof: the trapezoid profile of a MOVE/MOVEABS (see :func:`hil.controller.profile.trapezoid`), else None.
+        mark: its MOVE_MARK (tracked only when the program uses marks or MOVE_PAUSE, else 0).
     """
 
     kind: int
@@ -67,6 +74,7 @@ class Segment:
     log: PtLog | TrapRecord | None
     idx: int
     prof: tuple | None
+    mark: float = 0.0
 
     def cut_at(self, p: list[float]) -> "Segment":
         """This segment ending (being held) at ``p``."""
@@ -76,12 +84,13 @@ class Segment:
 class MotionQueue:
     """Motion buffer of one base axis."""
 
-    __slots__ = ("key", "pending", "active")
+    __slots__ = ("key", "pending", "active", "hold")
 
     def __init__(self, key: int) -> None:
         self.key = key
         self.pending: deque = deque()
         self.active: Segment | None = None  # the executing segment
+        self.hold = _RUN  # MOVE_PAUSE state (_RUN, _HOLD_AFTER, _HOLD_MARK, _PAUSED)
 
 
 _Queue = MotionQueue
@@ -115,6 +124,9 @@ class MotionMixin:
             if ni == 0:
                 return nxt
             spec = (kind, group[:1], (), ni)
+        elif kind == _MOP:
+            self._check_op_values(vals)
+            spec = (kind, group[:1], vals, None)
         else:
             k = len(vals)
             if k > len(group):
@@ -132,6 +144,11 @@ class MotionMixin:
             self._bus_move_check(spec[1])  # EtherCAT axes move only when mapped, started and enabled
         if self._latched:
             return nxt
+        if self._marks_on:  # the move carries MOVE_MARK; the next one gets mark + 1 unless the program sets it
+            b = spec[1][0]
+            mark = self._par[_MARK][b]
+            self._par[_MARK][b] = mark + 1
+            spec = spec + (mark,)
         q = self._queues.get(spec[1][0])
         if q is None:
             q = self._queues[spec[1][0]] = _Queue(spec[1][0])
@@ -161,7 +178,7 @@ class MotionMixin:
 
     def _start_next(self, q: _Queue, s: int) -> None:
         """Activate pending moves of ``q`` starting at boundary ``s`` (zero-length ones complete at once)."""
-        while q.active is None and q.pending:
+        while q.active is None and q.pending and q.hold != _PAUSED:
             spec = q.pending[0]
             if not self._axes_free(spec[1], q):
                 if q not in self._blocked_qs:
@@ -173,7 +190,10 @@ class MotionMixin:
             self._activate(q, spec, s)
 
     def _activate(self, q: _Queue, spec: tuple, s: int) -> None:
-        kind, axes, vals, extra = spec
+        kind, axes, vals, extra = spec[:4]
+        if kind == _MOP:
+            self._apply_op_values(vals)  # an output set from the buffer takes no time
+            return
         pos = self._pos
         p0 = [pos[a] for a in axes]
         if kind == _PTABS or kind == _PTREL:
@@ -207,6 +227,8 @@ class MotionMixin:
             rec = TrapRecord(s, n, axes, p0, p1, prof)
             self._trap_log.append(rec)
             seg = Segment(kind, s, s + n, axes, p0, p1, n, rec, 0, prof)
+        if len(spec) > 4:
+            seg.mark = spec[4]
         own = self._owner
         for a in axes:
             own[a] = q
@@ -237,6 +259,8 @@ class MotionMixin:
                 if e > k:
                     break
             pend = q.pending
+            if q.hold != _RUN and self._hold_here(q):
+                pend = None  # MOVE_PAUSE(1) / (2): the buffer stops after this move
             if pend:
                 seg = q.active
                 spec = pend[0]
@@ -253,7 +277,8 @@ class MotionMixin:
                     log.counts.append(n)
                     log.ran.append(n)
                     log.targets.extend(p1)
-                    q.active = Segment(spec[0], e, e + n, axes, p0, p1, n, log, idx, None)
+                    q.active = Segment(spec[0], e, e + n, axes, p0, p1, n, log, idx, None,
+                                       spec[4] if len(spec) > 4 else 0.0)
                     continue
             self._finish(q)
             self._start_next(q, e)
@@ -309,6 +334,10 @@ class MotionMixin:
         if mode in (1, 2, 3):
             self._clear_pending(q)
         if mode in (0, 2, 3):
+            if q.active is not None:
+                reasons = self._par[_STOPREASON]
+                for a in q.active.axes:  # AXIS_STOPREASON: latched until the program writes 0
+                    reasons[a] = float(int(reasons[a]) | STOP_CANCEL)
             self._cut(q)
             if mode == 0:
                 self._start_next(q, self.tick)
@@ -341,6 +370,76 @@ class MotionMixin:
             qs.append(q)
         for q in qs:
             self._cancel_queue(q, mode)
+
+    # -- MOVE_PAUSE / MOVE_RESUME [manual p.53-54] -------------------------------------------------
+    def _hold_here(self, q: _Queue) -> bool:
+        """At the end of ``q``'s active move: does a MOVE_PAUSE(1)/(2) stop the buffer here?  (Then the
+        queue is paused.)  Mode 2 stops only where the next move's mark differs from this one's."""
+        if q.hold == _HOLD_MARK and q.pending:
+            nxt = q.pending[0]
+            if (nxt[4] if len(nxt) > 4 else 0.0) == q.active.mark:
+                return False
+        if q.hold == _PAUSED:
+            return True
+        q.hold = _PAUSED
+        return True
+
+    def _pause_queue(self, q: _Queue, mode: int) -> None:
+        """MOVE_PAUSE(mode) on ``q``: 0 now (the rest of the current move waits at the front of the
+        buffer), 1 after the current move, 2 after the current move where the next one's mark differs."""
+        if mode not in (0, 1, 2):
+            raise BasicRuntimeError(f"MOVE_PAUSE mode {mode} must be 0, 1 or 2")
+        if q.hold == _PAUSED:
+            return
+        seg = q.active
+        if mode and seg is not None:
+            q.hold = _HOLD_AFTER if mode == 1 else _HOLD_MARK
+            return
+        q.hold = _PAUSED
+        if seg is not None:
+            rest = self._rest_of(seg)
+            self._cut(q)
+            if rest is not None:
+                q.pending.appendleft(rest)
+
+    def _rest_of(self, seg: Segment) -> tuple | None:
+        """The spec of what is left of active ``seg`` at the current tick (None: nothing left)."""
+        j = max(0, min(self.tick - seg.start, seg.n))
+        left = seg.n - j
+        if left <= 0:
+            return None
+        mark = (seg.mark,) if self._marks_on else ()
+        if seg.kind <= _PTREL:
+            return (_PTABS, seg.axes, tuple(seg.p1), left) + mark
+        if seg.kind == _MDELAY:
+            return (_MDELAY, seg.axes, (), left) + mark
+        b = seg.axes[0]  # the rest of a MOVE runs at the base axis' SPEED/ACCEL/DECEL of the resume (assumed)
+        return (_LINABS, seg.axes, tuple(seg.p1), (self._par[_SPEED][b], self._par[_ACCEL][b],
+                                                    self._par[_DECEL][b])) + mark
+
+    def _resume_queue(self, q: _Queue) -> None:
+        """MOVE_RESUME: the buffer carries on from where it was paused."""
+        q.hold = _RUN
+        self._start_next(q, self.tick)
+        self._version += 1
+
+    def _group_queues(self, group: tuple[int, ...]) -> list[_Queue]:
+        """The motion buffers MOVE_PAUSE / MOVE_RESUME of a task act on: its base axis' buffer and the
+        buffer moving any axis of its group (created when missing: a pause before the first move holds it)."""
+        q = self._queues.get(group[0])
+        if q is None:
+            q = self._queues[group[0]] = _Queue(group[0])
+        qs = [q]
+        for a in group:
+            o = self._owner[a]
+            if o is not None and o not in qs:
+                qs.append(o)
+        return qs
+
+    def _axis_paused(self, a: int) -> bool:
+        """AXISSTATUS bit 23: the axis' buffer is paused (MOVE_PAUSE) [manual p.124]."""
+        q = self._owner[a] or self._queues.get(a)
+        return q is not None and q.hold == _PAUSED
 
     def _axis_idle(self, a: int) -> bool:
         if self._owner[a] is not None:

@@ -261,6 +261,9 @@ class SchedulerMixin:
                     return tick + 1
                 if t.cond_dep == 1:
                     need_motion = True
+        own = self._own_event()  # a SCOPE sample or a timer running out
+        if own is not None and (ev is None or own < ev):
+            ev = own
         busy = self._busy
         if need_motion and busy:
             e = busy[0].active.end
@@ -272,6 +275,14 @@ class SchedulerMixin:
         if ev is not None and ev <= tick:
             ev = tick + 1
         return ev
+
+    def _own_event(self) -> int | None:
+        """The next boundary a SCOPE sample or a timer needs (hil.controller.scope / .signals), or None."""
+        t = self._next_timer() if self._timers else None
+        s = self._scope_next
+        if s is None:
+            return t
+        return s if t is None or s < t else t
 
     def _guarded(self, end: int, run_mode: bool, stop_when_waiting: bool) -> str:
         """:meth:`_advance_to` with any unexpected exception reported as a BasicError."""
@@ -302,6 +313,8 @@ class SchedulerMixin:
             if self._ran_tick != self.tick:
                 self._ran_tick = self.tick
                 self._recheck = False
+                if self._scope_next is not None and self._scope_next <= self.tick:
+                    self._scope_sample()  # SCOPE capture (hil.controller.scope): before the tasks run
                 if self._in_idx < len(self._in_events):
                     self._apply_inputs()
                 if self._order:
@@ -320,9 +333,10 @@ class SchedulerMixin:
                 return "timeout" if (run_mode and self.running) else "running"
             if self._statements >= self.statement_limit and run_mode:
                 return "work_limit"  # (a bound on the interpreter's work: see statement_limit)
-            if self._fast and len(self._busy) == 1 and not self._latched:
-                lim = end
-                if self._period is not None:  # periodic fast-forward (hil.controller.periodic)
+            if self._fast and len(self._busy) == 1 and not self._latched and not self._marks_on:
+                own = self._own_event()
+                lim = end if own is None else min(end, own)
+                if self._period is not None and own is None:  # periodic fast-forward (hil.controller.periodic)
                     if self.tick >= self._per_next:
                         self._per_check(end)
                         if self.tick >= end:

@@ -289,6 +289,7 @@ class _Compiler:
                 if arrays[name][1] != size:
                     raise self.err(tok, f"array {name} redeclared with a different size")
                 return
+            self.claim_elements(tok, name, size)
             arrays[name] = (self.S.slot(), size)
 
     def claim_elements(self, tok: Token, name: str, size: int) -> None:
@@ -535,15 +536,21 @@ class _Compiler:
         if kind == "logic":  # bitwise on the integer values; TRUE is -1, so they also serve as logic
             a, op, b = node.children
             ea, eb = self._expr(a), self._expr(b)
-            helper = {"AND": "_band", "OR": "_bor", "XOR": "_bxor"}[op.type]
+            helper = {"AND": "_band", "OR": "_bor", "XOR": "_bxor", "EQV": "_beqv"}[op.type]
             return self.fold(f"{helper}({ea.src}, {eb.src})", ea, eb, node)
         if kind == "str_":
-            raise self.err(node, "a string is allowed only in PRINT, TRACE and as a file name of RUN/STOP")
+            return Expr(repr(str(node.children[0])[1:-1].encode("gb18030")), 0, text=True)
         if kind == "retval":
             return Expr("t.ret", 1)
         if kind == "binop":
             a, op, b = node.children
             o = str(op).upper()
+            if o == "+" or o in _TEXT_COMPARE:
+                ea, eb = self._operand(a), self._operand(b)
+                if ea.text or eb.text:
+                    return self._text_binop(o, ea, eb, node)
+            else:
+                ea, eb = self._expr(a), self._expr(b)
             if o in ("+", "-", "*", "/"):
                 src = f"({ea.src} {o} {eb.src})"
                 if o in ("+", "-") and (ea.const is None) != (eb.const is None):
@@ -587,6 +594,8 @@ class _Compiler:
         """Split a ``ref`` node into (name token, has parentheses, argument nodes, AXIS expr node or None)."""
         ch = ref.children
         name_tok = ch[0]
+        if str(name_tok).upper() in N.ALIASES:  # controller: OUT is OP [manual p.152]
+            name_tok = name_tok.update(value=N.ALIASES[str(name_tok).upper()])
         lpar = ch[1]
         axis_expr = ch[-1]
         args = [c for c in ch[2:-2] if c is not None]
@@ -636,9 +645,11 @@ class _Compiler:
                 return Expr(f"_dpos({ax.src})", 2)
             if name == "IDLE":
                 return Expr(f"_idle({ax.src})", 1)
-            if name in ("AXISSTATUS", "DRIVE_STATUS"):
-                return Expr(f"_fn({name!r}, {ax.src})", 1)
+            if name in N.COMPUTED_PARAMS:  # controller: computed when read (hil.controller.readback)
+                return Expr(f"_fn({name!r}, {ax.src})", max(p.dep, 1))
             return Expr(f"_par({p.pid}, {ax.src})", max(p.dep, ax.dep))
+        if name in _TEXT_FUNCTIONS and self.lookup_var(name) is None and self.lookup_array(name) is None:
+            return self.text_function(ref, name, parens, args)
         why = N.unmodelled(name)
         if why and self.lookup_var(name) is None and self.lookup_array(name) is None:
             raise self.err(ref, f"{name} is {why}")
@@ -664,12 +675,14 @@ class _Compiler:
                 raise self.err(ref, f"{name} takes {n} argument{'s' if n != 1 else ''} (arrays holding text, or "
                                     f"strings in quotes)")
             return Expr(f"_fn({name!r}, {', '.join(self.text_arg(a, name) for a in args)})", 1)
+        if name == "CRC16" and parens and args:  # controller: CRC16(array|TABLE, index, size[, init[, poly]])
+            args = [self.memory_arg(args[0], name)] + args[1:]
         if name in N.DEVICE_FUNCTIONS:
             lo, hi = N.DEVICE_FUNCTIONS[name]
             if not parens or not (lo <= len(args) <= hi):
                 want = str(lo) if lo == hi else f"{lo} to {hi}"
                 raise self.err(ref, f"{name} takes {want} argument{'s' if hi != 1 else ''}, got {len(args)}")
-            es = [self._expr(a) for a in args]
+            es = [a if isinstance(a, Expr) else self._expr(a) for a in args]
             return Expr(f"_fn({name!r}, {', '.join(e.src for e in es)})", 1)
         if not parens:
             var = self.lookup_var(name)
@@ -701,7 +714,7 @@ class _Compiler:
             if not (lo <= len(args) <= hi):
                 want = str(lo) if lo == hi else f"{lo} to {hi}"
                 raise self.err(ref, f"{name} takes {want} argument{'s' if hi != 1 else ''}, got {len(args)}")
-            es = [a if isinstance(a, Expr) else self._expr(a) for a in args]
+            es = [self._expr(a) for a in args]
             src = f"{helper}({', '.join(e.src for e in es)})"
             if name == "TABLE":  # hot path: inline the bounds-checked read (_TM = memoryview(table))
                 src = f"(_TM[_i] if 0 <= (_i := int({es[0].src})) < _TN else _tabx(_i))"
@@ -720,25 +733,6 @@ class _Compiler:
             raise self.err(ref, f"{name} is not an array")
         raise self.err(ref, f"unknown name {name}")
 
-    def text_arg(self, node: Any, what: str) -> str:
-        """Python source of a text argument of a string function: an array (its elements are character
-        codes up to a 0) or a string literal (GB18030 bytes)."""
-        if isinstance(node, Tree) and node.data == "str_":
-            return repr(str(node.children[0])[1:-1].encode("gb18030"))
-        if isinstance(node, Tree) and node.data == "ref":
-            tok, parens, args, ax = self.args_of(node)
-            arr = self.lookup_array(str(tok).upper())
-            if arr is not None and not parens and ax is None:
-                return f"{arr[0]}[{arr[1]}]"
-        raise self.err(node, f"{what}: the text must be an array (without an index) or a string in quotes")
-
-    def sub_value(self, ref: Tree, name: str, args: list[Any]) -> Expr:
-        """A SUB called inside an expression (``x = f(a)``, ``? f()``): the call is emitted before the
-        statement that uses it, its value (what the SUB's ``RETURN expr`` set, the task's RETURN) is kept
-        in a hidden slot of the calling unit, and the expression reads that slot."""
-        if not self.in_pass2:
-            raise self.err(ref, f"SUB {name} cannot be called here (only in statements of a program)")
-        if self.no_calls:
     def memory_arg(self, node: Any, what: str) -> Expr:
         """controller: an argument naming memory, TABLE or an array without an index (``_fn`` gets the
         string ``'TABLE'`` or the array's list)."""
@@ -794,6 +788,25 @@ class _Compiler:
         helper = {"TOSTR": "_tostr", "CHR": "_chr", "HEX": "_hex"}[name]
         return Expr(f"{helper}({', '.join(e.src for e in es)})", max(e.dep for e in es), text=True)
 
+    def text_arg(self, node: Any, what: str) -> str:
+        """Python source of a text argument of a string function: an array (its elements are character
+        codes up to a 0) or a string literal (GB18030 bytes)."""
+        if isinstance(node, Tree) and node.data == "str_":
+            return repr(str(node.children[0])[1:-1].encode("gb18030"))
+        if isinstance(node, Tree) and node.data == "ref":
+            tok, parens, args, ax = self.args_of(node)
+            arr = self.lookup_array(str(tok).upper())
+            if arr is not None and not parens and ax is None:
+                return f"{arr[0]}[{arr[1]}]"
+        raise self.err(node, f"{what}: the text must be an array (without an index) or a string in quotes")
+
+    def sub_value(self, ref: Tree, name: str, args: list[Any]) -> Expr:
+        """A SUB called inside an expression (``x = f(a)``, ``? f()``): the call is emitted before the
+        statement that uses it, its value (what the SUB's ``RETURN expr`` set, the task's RETURN) is kept
+        in a hidden slot of the calling unit, and the expression reads that slot."""
+        if not self.in_pass2:
+            raise self.err(ref, f"SUB {name} cannot be called here (only in statements of a program)")
+        if self.no_calls:
             raise self.err(ref, f"SUB {name} cannot be called inside {self.no_calls} (it is evaluated "
                                 f"again at every servo tick); call it before and test a variable")
         sub = self.subs_decl[name]
@@ -1031,6 +1044,17 @@ class _Compiler:
         self.gotos.append((self.unit, idx, st.children[1]))
 
     def st_gosub(self, st: Tree) -> None:
+        """``GOSUB label``; ``GOSUB sub(args)`` / ``CALL sub(args)`` / ``CALL sub``: a SUB call (manual
+        p.94-95: CALL is the alias of GOSUB, and a SUB may be called without either)."""
+        kw, name_tok, *rest = st.children
+        name = str(name_tok).upper()
+        args = [a for a in rest if isinstance(a, Tree)]
+        if name in self.subs_decl:
+            self.command(st, st, name_tok, args, None, None)
+            return
+        if rest:
+            raise self.err(name_tok, f"{str(kw).upper()} {name}(...): {name} is not a SUB of the program "
+                                     f"(a label takes no arguments)")
         idx = self.emit(st, "gosub", None)
         self.gotos.append((self.unit, idx, name_tok))
 
@@ -1134,6 +1158,12 @@ class _Compiler:
                     items.append(("text" if e.text else "e", e))
         return items
 
+    def _operand_value(self, node: Any) -> Expr:
+        try:
+            return self._value(node)
+        except RecursionError:
+            raise self.err(node, "expression nested too deeply") from None
+
     def st_print(self, st: Tree) -> None:
         chan = st.children[1]
         items = self.print_items(st.children[2:])
@@ -1147,18 +1177,15 @@ class _Compiler:
 
     def st_print_star(self, st: Tree) -> None:
         name = str(st.children[2]).upper()
+        if name == "MAX":  # controller: ?*MAX in a program prints the limits [manual p.159]
+            self.emit(st, "ctl", "PRINT_MAX", [], None, None)
+            return
         if name not in N.AXIS_PARAMS:
             raise self.err(st.children[2], f"?*{name}: {name} is not an axis parameter")
         self.emit(st, "print_star", N.AXIS_PARAMS[name].pid)
 
     def st_get_assign(self, st: Tree) -> None:
         """``n = GET #ch, array, count``: reads up to ``count`` waiting bytes into ``array(0..)`` without
-    def _operand_value(self, node: Any) -> Expr:
-        try:
-            return self._value(node)
-        except RecursionError:
-            raise self.err(node, "expression nested too deeply") from None
-
         waiting; ``n`` is the number read (0 when none is there)."""
         ref, _eq, kw, _hash, ech, aref, ecount = st.children
         if str(kw).upper() != "GET":
@@ -1290,8 +1317,11 @@ class _Compiler:
         if not (isinstance(node, Tree) and node.data == "str_"):
             raise self.err(node, f"{what} takes a file name in quotes, e.g. {what} \"main.bas\"")
         fname = str(node.children[0])[1:-1]
+        want = {fname.upper()}
+        if "." not in fname.replace("\\", "/").rsplit("/", 1)[-1]:
+            want.add(fname.upper() + ".BAS")  # RUN "a" is a.bas (manual p.100)
         for f in self.S.files:
-            if f.upper() == fname.upper() or f.replace("\\", "/").rsplit("/", 1)[-1].upper() == fname.upper():
+            if f.upper() in want or f.replace("\\", "/").rsplit("/", 1)[-1].upper() in want:
                 return f
         known = ", ".join(self.S.files) or "none"
         raise self.err(node, f"{what} \"{fname}\": no such file in the program (files: {known})")
@@ -1371,6 +1401,11 @@ class _Compiler:
                     self.emit(st, "putchar_arr", self.expr(chan.children[1]), (arr[0], arr[1]),
                               self.expr(aa[0]), self.expr(aa[1]))
                     return
+            if name in ("SCOPE", "PUTCHAR"):  # controller: channels / arrays as arguments (see scope_args)
+                es = self.scope_args(args) if name == "SCOPE" else \
+                    [self.expr(chan.children[1])] + [self.putchar_item(a) for a in args]
+                self.emit(st, "ctl", name, es, None, None)
+                return
             es = [self.expr(a) for a in args]
             ax = self.expr(axis_node) if axis_node is not None else None
             if name in N.DEVICE_COMMANDS:
@@ -1390,8 +1425,10 @@ class _Compiler:
                 self.emit(st, "base", es)
             elif name in ("DELAY", "WA"):
                 self.emit(st, "delay", es[0])
-            elif name == "OP":
+            elif name == "OP" and len(es) == 2:
                 self.emit(st, "let_op", es[0], es[1])
+            elif name == "OP":  # controller: OP(first, last, value[, mask]) [manual p.152]
+                self.emit(st, "ctl", "OP", es, None, None)
             elif name == "RAPIDSTOP":
                 self.emit(st, "rapidstop", es[0] if es else None)
             elif name == "CANCEL":
@@ -1486,7 +1523,7 @@ def compile_project(files: list[tuple[str, str]], *, base: Program | None = None
                                               f"(at most {MAX_SOURCE_CHARS})")
             src = normalize_source(text)
             sources[fname] = src
-            fast_src, fast = _fast_table_lines(src)
+            fast_src, fast = _fast_table_lines(join_continued_lines(src))
             c = _Compiler(fname, base=base, online=online, shared=S, first=i == 0)
             c.fast = fast
             keep = len(fast_src) <= KEEP_TREES_CHARS

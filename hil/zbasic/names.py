@@ -33,8 +33,9 @@ FUNCTIONS: dict[str, tuple[int, int, str]] = {
     "ATAN2": (2, 2, "_atan2"),
     "INT": (1, 1, "_int"),
     "FRAC": (1, 1, "_frac"),
-    "EXP": (1, 1, "_exp"),
+    "EXP": (1, 2, "_exp"),  # EXP(x) = e^x, EXP(base, x) = base^x [manual p.114]
     "LN": (1, 1, "_ln"),
+    "LOG": (1, 1, "_log"),  # base 10 [manual p.115: log(100) = 2]
     "SGN": (1, 1, "_sgn"),
     "MIN": (2, 16, "_min"),
     "MAX": (2, 16, "_max"),
@@ -42,8 +43,8 @@ FUNCTIONS: dict[str, tuple[int, int, str]] = {
 
 #: Functions reading controller state: name -> (min args, max args, helper name).
 STATE_FUNCTIONS: dict[str, tuple[int, int, str]] = {
-    "IN": (1, 1, "_in"),
-    "OP": (1, 1, "_op"),
+    "IN": (0, 2, "_in"),  # controller: IN(n), IN(first, last), IN() [manual p.150]
+    "OP": (0, 2, "_op"),
     "TABLE": (1, 1, "_tab"),
     "MODBUS_REG": (1, 1, "_mreg"),
     "MODBUS_LONG": (1, 1, "_mlong"),
@@ -60,6 +61,14 @@ DEVICE_FUNCTIONS: dict[str, tuple[int, int]] = {
     "PROC_STATUS": (1, 1),
     "MODBUS_BIT": (1, 1),
     "MODBUS_IEEE": (1, 1),
+    # controller: bits, timers, input scans, CRC [manual p.116, p.186, p.151, p.113-114]
+    "READ_BIT": (2, 2),
+    "READ_BIT2": (2, 2),
+    "TIMER_IFEND": (1, 1),
+    "IN_SCAN": (1, 2),
+    "IN_EVENT": (1, 1),
+    "INVERT_IN": (1, 1),
+    "CRC16": (3, 5),
 }
 
 #: Size of the MODBUS_BIT bit registers (assumed 10000: MODBUS_BIT(0..9999), the coils 0..9999 of hil.link.modbus_slave).
@@ -71,6 +80,10 @@ STRING_FUNCTIONS: dict[str, int] = {"STRLEN": 1, "STRCOMP": 2, "STRFIND": 2}
 
 #: Functions compiled to pure helpers with a hidden state slot (``SCAN_EVENT``) or to memory (``VR``).
 SPECIAL_FUNCTIONS: tuple[str, ...] = ("SCAN_EVENT", "VR")
+
+#: controller: elements all arrays of a program (DIM, GLOBAL DIM, LOCAL) may hold together (assumed 4,000,000:
+#: the manual V2.7 gives no array memory size; 32 MB of the simulator's memory at 8 bytes an element).
+ARRAY_SPACE = 4_000_000
 
 #: Size of the VR retentive registers (assumed 1024, ``controller.vr_size``).
 VR_SIZE = 1024
@@ -97,6 +110,9 @@ _SYSTEM_LIST = [
     ("SYSTEM_ZSET", True, 0.0, "system option bits (stored)"),
     ("TIME", False, 0.0, "seconds since midnight of the simulated clock (manual p.175), which reads 00:00:00 at "
                          "power-up (assumed) and runs with the servo ticks; setting it (TIME = hh:mm:ss) is not modelled"),
+    # controller: [manual p.176]
+    ("VERSION", False, 4.0, "system software version: the simulator answers 4 (its own number, not the "
+                            "firmware version of a real ZMC432)"),
 ]
 
 SYSTEM_PARAMS: dict[str, SystemParam] = {
@@ -109,28 +125,28 @@ SID = {name: p.sid for name, p in SYSTEM_PARAMS.items()}
 UNMODELLED_PARAMS: frozenset[str] = frozenset("""
 CORNER_MODE CLUTCH_RATE DECEL_ANGLE STOP_ANGLE FULL_SP_RADIUS ZSMOOTH SP FORCE_SPEED ENDMOVE_SPEED
 STARTMOVE_SPEED ENCODER ENCODER_RATIO ENCODER_STATUS FE FE_LIMIT FE_RANGE FHOLD_IN FHSPEED HOMEWAIT
-JOGSPEED FWD_JOG REV_JOG FAST_JOG MSPEED VP_SPEED MTYPE NTYPE REMAIN VECTOR_BUFFERED ENDMOVE MOVE_MARK
-MOVE_CURMARK AXIS_STOPREASON DRIVE_TORQUE DRIVE_MODE DRIVE_FE DRIVE_FE_LIMIT DAC OUTLIMIT
+JOGSPEED FWD_JOG REV_JOG FAST_JOG VECTOR_BUFFERED
+DRIVE_TORQUE DRIVE_MODE DRIVE_FE DRIVE_FE_LIMIT DAC OUTLIMIT
 PP_STEP AXIS_ZSET AXIS_MODE REP_DIST REP_OPTION STEP_RATIO LIMIT_BUFFERED INVERT_DIR AXIS_ERRCODE
-IP_ADDRESS IP_MASK IP_GATEWAY ETH_MODE PORT_STATUS PROTOCOL CONTROL VERSION SERIAL_NUMBER RUN_ERROR
-ERROR_AXIS PROCESS ENCODER_ID ENCODER_TYPE ENCODER_BITS MOVES_BUFFERED MOVE_TYPE CURRENT_TYPE
+IP_ADDRESS IP_MASK IP_GATEWAY ETH_MODE PORT_STATUS PROTOCOL CONTROL SERIAL_NUMBER RUN_ERROR
+ERROR_AXIS PROCESS ENCODER_ID ENCODER_TYPE ENCODER_BITS MOVE_TYPE CURRENT_TYPE
 HMI_ENABLE POWER_ON LOCK DATE NODE_STATUS NODE_PROFILE SLOT_STATUS ECAT_MODE
 """.split())
 
 #: Commands/functions the real controller has that the simulator does not model (refused with their location).
 UNMODELLED_COMMANDS: frozenset[str] = frozenset("""
 CAM CAMBOX MOVELINK MOVESLINK CONNECT CONNPATH MOVECIRC MOVECIRC2 MOVECIRCABS MOVECIRC2ABS MHELICAL
-MHELICALABS MSPHERICAL MSPHERICALABS MOVESPIRAL MOVESMOOTH MOVE_OP MOVE_OP2 MOVE_AOUT MOVE_TABLE MOVE_WAIT
-MOVE_PAUSE MOVE_RESUME MOVE_TASK MOVE_PARA MOVE_SYNMOVE MOVE_TURNABS CONNFRAME
+MHELICALABS MSPHERICAL MSPHERICALABS MOVESPIRAL MOVESMOOTH MOVE_OP2 MOVE_AOUT MOVE_TABLE MOVE_WAIT
+MOVE_TASK MOVE_PARA MOVE_SYNMOVE MOVE_TURNABS CONNFRAME
 CONNREFRAME FRAME FRAME_TRANS FRAME_ROTATE HW_PSWITCH HW_PSWITCH2 HW_TIMER REGIST PSWITCH OPEN CLOSE
 MODBUSM_DES MODBUSM_REGSET MODBUSM_REGGET MODBUSM_BITSET MODBUSM_BITGET MODBUSM_STATE SDO_READ
-SDO_READ_AXIS SDO_WRITE_AXIS SCOPE SCOPE_POS FLASH_WRITE FLASH_READ FILE REMAIN_BUFFER
+SDO_READ_AXIS SDO_WRITE_AXIS SCOPE_POS FLASH_WRITE FLASH_READ FILE REMAIN_BUFFER
 AIN AOUT PWM_FREQ PWM_DUTY INPUT INKEY CHR HEX DMCPY DMSET DMINS DMDEL TOSTR VAL LEN MID LEFT
 RIGHT PROCESS_STOP PAUSE RESUME ZAR_LOAD SETPAR GETPAR READ_OP READ_IN ZINDEX_LABEL ZINDEX_CALL
 ZINDEX_ARRAY ZINDEX_VAR NODE_AIO MODBUS_STRING ETHERCAT ASC
 DRIVE_CR DRIVE_READ DRIVE_WRITE SET_XPLC
-INT_ENABLE TIMER_START TIMER_STOP TIMER_IF MOVESP MOVEABSSP MOVECIRCSP MOVECIRC2SP
-MOVECIRCABSSP MOVECIRC2ABSSP MHELICALSP MHELICALABSSP MOVE_ASYNMOVE INT_CYCLE NODE_PDO_RDBUFF NODE_PDO_WRBUFF CRC16 VRINT VRSTRING TABLESTRING ADDAX DEFINE_CFRAME FRAME_TRANS2 MOVE_ADDAX SYNC PSWITCH2 HW_PSWITCH3
+INT_ENABLE TIMER_IF MOVESP MOVEABSSP MOVECIRCSP MOVECIRC2SP
+MOVECIRCABSSP MOVECIRC2ABSSP MHELICALSP MHELICALABSSP MOVE_ASYNMOVE INT_CYCLE NODE_PDO_RDBUFF NODE_PDO_WRBUFF VRINT VRSTRING TABLESTRING ADDAX DEFINE_CFRAME FRAME_TRANS2 MOVE_ADDAX SYNC PSWITCH2 HW_PSWITCH3
 """.split())
 
 #: Name prefixes of whole unmodelled families: vision (``ZV_``), HMI (``HMI_``), robot frames (``ROBOT_``
@@ -148,7 +164,7 @@ LANGUAGE_NAMES: frozenset[str] = frozenset({
 
 #: Names the simulated controller handles by special code in the compiler rather than through a table
 #: (controller half of issue 17 adds here; see /work/notes/zbasic-names.md).
-CONTROLLER_NAMES: frozenset[str] = frozenset()
+CONTROLLER_NAMES: frozenset[str] = frozenset({"OUT"})
 
 
 @lru_cache(maxsize=1)
@@ -227,7 +243,30 @@ _PARAM_LIST = [
     ("DPOS", True, 2, 0.0, "demand position, units"),
     ("MPOS", True, 2, 0.0, "measured position, units (= DPOS, ideal axis)"),
     ("IDLE", False, 1, 0.0, "-1 when the axis has no current or buffered move, else 0"),
+    # controller: stop reasons and motion-buffer read-backs [manual p.125, p.130-149] (hil.controller.readback)
+    ("AXIS_STOPREASON", True, 1, 0.0, "latched AXISSTATUS bits (and 2048 when a CANCEL/RAPIDSTOP stopped the "
+                                      "axis); writing 0 clears it"),
+    ("MOVE_MARK", True, 0, 0.0, "mark of the next move (goes into the buffer with it; +1 after each move)"),
+    ("MTYPE", False, 1, 0.0, "type of the current move: 0 none, 1 MOVE, 2 MOVEABS, 29 MOVE_DELAY, "
+                             "32 MOVE_PT/MOVE_PTABS"),
+    ("NTYPE", False, 1, 0.0, "type of the first buffered move after the current one (as MTYPE, 28 MOVE_OP; 0 none)"),
+    ("ENDMOVE", False, 1, 0.0, "end position of the current move, units (DPOS when idle)"),
+    ("ENDMOVE_BUFFER", False, 1, 0.0, "end position after the current and every buffered move, units"),
+    ("MOVE_CURMARK", False, 1, 0.0, "MOVE_MARK of the current move (-1 when idle)"),
+    ("MOVES_BUFFERED", False, 1, 0.0, "moves waiting in the buffer behind the current one"),
+    ("LOADED", False, 1, 0.0, "-1 when the axis' buffer holds no move waiting, else 0"),
+    ("MSPEED", False, 2, 0.0, "measured speed, units/s (= demand speed: ideal axis)"),
+    ("VP_SPEED", False, 2, 0.0, "speed of the current move, units/s (the base axis of a group: the vector speed)"),
+    ("REMAIN", False, 2, 0.0, "distance of the current move still to go, units (the base axis: vector distance)"),
 ]
+
+#: axis parameters the controller computes when read (compiled as ``_fn(name, axis)``), not stored
+COMPUTED_PARAMS: frozenset[str] = frozenset({
+    "AXISSTATUS", "DRIVE_STATUS", "AXIS_STOPREASON", "MTYPE", "NTYPE", "ENDMOVE", "ENDMOVE_BUFFER",
+    "MOVE_CURMARK", "MOVES_BUFFERED", "LOADED", "MSPEED", "VP_SPEED", "REMAIN"})
+
+#: another name of a built-in [manual p.152: OUT is OP]
+ALIASES: dict[str, str] = {"OUT": "OP"}
 
 AXIS_PARAMS: dict[str, AxisParam] = {
     name: AxisParam(name, i, w, dep, d, doc) for i, (name, w, dep, d, doc) in enumerate(_PARAM_LIST)
@@ -244,7 +283,7 @@ COMMANDS: dict[str, tuple[int, int, bool]] = {
     "MOVE_DELAY": (1, 1, True),
     "BASE": (1, 64, False),
     "DELAY": (1, 1, False),
-    "OP": (2, 2, False),
+    "OP": (2, 4, False),
     "RAPIDSTOP": (0, 1, False),
     "CANCEL": (0, 1, True),
     "DATUM": (1, 2, True),
@@ -262,15 +301,24 @@ COMMANDS: dict[str, tuple[int, int, bool]] = {
     "FORWARD": (0, 0, True),
     "REVERSE": (0, 0, True),
     "SETCOM": (1, 8, False),
-    "PUTCHAR": (1, 1, False),
+    "PUTCHAR": (1, 64, False),
     "GET": (1, 2, False),
     "RUN": (1, 2, False),
     "STOP": (1, 1, False),
+    # controller [manual p.53-55, p.151, p.175, p.186]
+    "MOVE_PAUSE": (0, 1, False),
+    "MOVE_RESUME": (0, 0, False),
+    "MOVE_OP": (2, 4, False),
+    "IN_SCAN": (1, 2, False),
+    "TIMER_START": (2, 2, False),
+    "TIMER_STOP": (1, 1, False),
+    "SCOPE": (1, 4 + 8, False),
 }
 
 #: Commands run by a device of the simulated controller through the generic ``ctl`` op.
 DEVICE_COMMANDS: tuple[str, ...] = ("SLOT_SCAN", "SLOT_START", "SLOT_STOP", "SDO_WRITE", "DRIVE_CLEAR", "INVERT_IN",
-                                    "DISABLE_GROUP", "SETCOM", "PUTCHAR")
+                                    "DISABLE_GROUP", "SETCOM", "PUTCHAR", "MOVE_PAUSE", "MOVE_RESUME",
+                                    "MOVE_OP", "IN_SCAN", "TIMER_START", "TIMER_STOP", "SCOPE", "TRIGGER")
 #: Commands that take a channel ``#n,`` before their arguments.
 CHANNEL_COMMANDS: tuple[str, ...] = ("PUTCHAR", "GET")
 

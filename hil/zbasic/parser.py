@@ -26,7 +26,7 @@ from .errors import BasicError
 KEYWORDS: tuple[str, ...] = (
     "IF", "THEN", "ELSE", "ELSEIF", "ENDIF", "END", "WHILE", "WEND", "FOR", "TO", "STEP", "NEXT",
     "REPEAT", "UNTIL", "GOTO", "GOSUB", "RETURN", "SUB", "EXIT", "GLOBAL", "DIM", "LOCAL", "CONST",
-    "PRINT", "WAIT", "RUNTASK", "STOPTASK", "HALT", "AXIS", "AND", "OR", "XOR", "NOT", "MOD", "REM",
+    "PRINT", "WAIT", "RUNTASK", "STOPTASK", "HALT", "AXIS", "AND", "OR", "XOR", "EQV", "NOT", "MOD", "REM",
     "ENDSUB", "TRACE", "WARN", "CALL",
 )
 
@@ -90,6 +90,7 @@ ref: NAME [ LPAR [expr ("," expr)*] ")" ] [AXIS "(" expr ")"]
 
 ?expr: expr OR andx -> logic
      | expr XOR andx -> logic
+     | expr EQV andx -> logic
      | andx
 ?andx: andx AND notx -> logic
      | notx
@@ -163,6 +164,7 @@ AXIS: "AXIS"i
 AND: "AND"i
 OR: "OR"i
 XOR: "XOR"i
+EQV: "EQV"i
 NOT: "NOT"i
 MOD: "MOD"i
 

@@ -42,6 +42,16 @@ def _ln(a: float) -> float:
     return math.log(a)
 
 
+def _log(a: float) -> float:
+    """LOG: the base-10 logarithm (manual p.115: ``log(100)`` is 2)."""
+    return math.log10(a)
+
+
+def _exp(a: float, b: float | None = None) -> float:
+    """``EXP(x)`` = e^x; ``EXP(base, x)`` = base^x (manual p.114: ``exp(2,4)`` is 16)."""
+    return math.exp(a) if b is None else _pow(a, b)
+
+
 def _min(*a: float) -> float:
     return float(min(a))
 
@@ -68,6 +78,11 @@ def _bor(a: float, b: float) -> float:
 
 def _bxor(a: float, b: float) -> float:
     return float(_i32(a) ^ _i32(b))
+
+
+def _beqv(a: float, b: float) -> float:
+    """``a EQV b`` [manual p.111]: bit i is 1 where the bits i of a and b are equal, NOT (a XOR b)."""
+    return float(~(_i32(a) ^ _i32(b)))
 
 
 def _bnot(a: float) -> float:
@@ -127,7 +142,8 @@ ENV: dict[str, object] = {
     "_atan2": math.atan2,
     "_int": _int,
     "_frac": _frac,
-    "_exp": math.exp,
+    "_exp": _exp,
+    "_log": _log,
     "_ln": _ln,
     "_sgn": _sgn,
     "_min": _min,
@@ -136,6 +152,7 @@ ENV: dict[str, object] = {
     "_band": _band,
     "_bor": _bor,
     "_bxor": _bxor,
+    "_beqv": _beqv,
     "_bnot": _bnot,
     "_shl": _shl,
     "_shr": _shr,

@@ -1,0 +1,147 @@
+"""Axis read-backs of the simulated controller: stop reasons and the state of the motion buffer.
+
+The axis parameters of :data:`hil.zbasic.names.COMPUTED_PARAMS` that concern motion are computed
+when a program reads them (compiled as ``_fn(name, axis)``), from the planner's state
+(:mod:`.planner`); none is stored, so none can go stale:
+
+* ``AXIS_STOPREASON`` [manual p.125]: latched stop reasons, the bits of ``AXISSTATUS`` [p.124].  The
+  latch is the axis parameter's stored value (``_par``): a CANCEL/RAPIDSTOP that stops a moving axis
+  sets bit 11 (2048); a condition ``AXISSTATUS`` shows (bit 2, 4: the EtherCAT axis cannot move;
+  bit 23: the buffer is paused) reads as latched while it lasts.  Writing 0 clears the latch.
+* ``MTYPE`` / ``NTYPE`` [p.140-142]: the type of the current / next move (table :data:`MOVE_TYPES`).
+* ``ENDMOVE`` / ``ENDMOVE_BUFFER`` [p.130]: end position of the current / of every buffered move.
+* ``MOVE_CURMARK`` [p.139], ``MOVES_BUFFERED`` [p.139], ``LOADED`` [p.135].
+* ``MSPEED`` / ``VP_SPEED`` [p.140, p.149], ``REMAIN`` [p.144]: speed over the last servo tick and the
+  distance left of the current move.
+
+What the manual leaves open is assumed (and listed in ``docs/zbasic-subset.md``): ``MOVE_CURMARK``
+is -1 on an idle axis; ``MOVES_BUFFERED`` counts the moves waiting behind the current one; the base
+axis of a group reads the vector speed / distance, every other axis its own (signed speed).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+from hil.zbasic import names as N
+
+from .planner import _LINABS, _LINREL, _MDELAY, _MOP, _PTABS, _PTREL, Segment
+
+__all__ = ["MOVE_TYPES", "ReadbackMixin"]
+
+#: MTYPE / NTYPE of each move kind [manual p.141]: MOVE 1, MOVEABS 2, MOVE_OP 28, MOVE_DELAY 29, MOVE_PT 32
+MOVE_TYPES = {_LINREL: 1.0, _LINABS: 2.0, _MOP: 28.0, _MDELAY: 29.0, _PTREL: 32.0, _PTABS: 32.0}
+#: AXISSTATUS bit 23: the axis is paused (MOVE_PAUSE) [manual p.124]
+AXISSTATUS_PAUSED = 8388608
+
+_STOPREASON = N.PID["AXIS_STOPREASON"]
+
+
+class ReadbackMixin:
+    """The motion read-backs of :class:`hil.controller.SimulatedController` (no state of its own)."""
+
+    def _readback_fns(self) -> dict[str, Callable[[int], float]]:
+        """Read-back name -> ``f(axis) -> value`` (the axis already checked)."""
+        return {
+            "AXIS_STOPREASON": self._stopreason, "MTYPE": self._mtype, "NTYPE": self._ntype,
+            "ENDMOVE": self._endmove, "ENDMOVE_BUFFER": self._endmove_buffer,
+            "MOVE_CURMARK": self._curmark, "MOVES_BUFFERED": self._moves_buffered,
+            "LOADED": lambda a: -1.0 if self._group_loaded((a,)) else 0.0,
+            "MSPEED": self._mspeed, "VP_SPEED": self._vp_speed, "REMAIN": self._remain,
+        }
+
+    def _stopreason(self, a: int) -> float:
+        return float(int(self._par[_STOPREASON][a]) | int(self._axisstatus(a)))
+
+    def _active(self, a: int) -> tuple[Segment, int] | tuple[None, int]:
+        """The active segment moving axis ``a`` and the axis' index in it (None, -1 when idle)."""
+        q = self._owner[a]
+        if q is None or q.active is None:
+            return None, -1
+        return q.active, q.active.axes.index(a)
+
+    def _mtype(self, a: int) -> float:
+        seg, _ = self._active(a)
+        return 0.0 if seg is None else MOVE_TYPES[seg.kind]
+
+    def _ntype(self, a: int) -> float:
+        q = self._owner[a] or self._queues.get(a)
+        if q is None or not q.pending:
+            return 0.0
+        return MOVE_TYPES[q.pending[0][0]]
+
+    def _endmove(self, a: int) -> float:
+        seg, i = self._active(a)
+        return self._cur_pos(a) if seg is None else float(seg.p1[i])
+
+    def _endmove_buffer(self, a: int) -> float:
+        p = self._endmove(a)
+        for q in self._queues.values():
+            for spec in q.pending:
+                kind, axes, vals = spec[0], spec[1], spec[2]
+                if a not in axes or kind >= _MDELAY:
+                    continue
+                v = float(vals[axes.index(a)])
+                p = v if kind in (_PTABS, _LINABS) else p + v
+        return p
+
+    def _curmark(self, a: int) -> float:
+        seg, _ = self._active(a)
+        return -1.0 if seg is None else float(seg.mark)
+
+    def _moves_buffered(self, a: int) -> float:
+        return float(sum(1 for q in self._queues.values() for spec in q.pending if a in spec[1]))
+
+    def _tick_motion(self, a: int) -> tuple[Segment, int, list[float], list[float]] | None:
+        """``(segment, index of a, positions now, positions one tick earlier)`` of the move of ``a``."""
+        seg, i = self._active(a)
+        if seg is None:
+            return None
+        j = max(0, min(self.tick - seg.start, seg.n))
+        now = self._seg_pos(seg, j) if j > 0 else list(seg.p0)
+        before = self._seg_pos(seg, j - 1) if j > 1 else list(seg.p0)
+        return seg, i, now, before
+
+    def _mspeed(self, a: int) -> float:
+        m = self._tick_motion(a)
+        if m is None:
+            return 0.0
+        _, i, now, before = m
+        return (now[i] - before[i]) / self.servo_period
+
+    def _vp_speed(self, a: int) -> float:
+        m = self._tick_motion(a)
+        if m is None:
+            return 0.0
+        seg, i, now, before = m
+        if i == 0 and len(seg.axes) > 1:
+            return math.dist(now, before) / self.servo_period
+        return (now[i] - before[i]) / self.servo_period
+
+    def _remain(self, a: int) -> float:
+        m = self._tick_motion(a)
+        if m is None:
+            return 0.0
+        seg, i, now, _ = m
+        if i == 0 and len(seg.axes) > 1:
+            return math.dist([float(x) for x in seg.p1], now)
+        return abs(float(seg.p1[i]) - now[i])
+
+    def _paused_bit(self, a: int) -> float:
+        return AXISSTATUS_PAUSED if self._axis_paused(a) else 0.0
+
+    @staticmethod
+    def _program_uses_marks(prog: Any) -> bool:
+        """Does the program use MOVE_MARK, MOVE_CURMARK or MOVE_PAUSE / MOVE_RESUME?  (Then moves carry
+        their marks and the PT streaming shortcuts are off: they do not track marks or pauses.)"""
+        units = [prog.main, *prog.subs.values(), *prog.files.values()]
+        keys = ("MOVE_CURMARK", "MOVE_PAUSE", "MOVE_RESUME")
+        mark = N.PID["MOVE_MARK"]
+        for u in units:
+            for ins in u.code:
+                if ins.op == "let_par" and ins.args[0] == mark:
+                    return True
+                if ins.op not in ("move", "let_table", "fill_table") and any(k in repr(ins.args) for k in keys):
+                    return True
+        return False
