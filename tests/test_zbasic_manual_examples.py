@@ -1,0 +1,88 @@
+"""The runnable examples of the vendor's ZBasic manual V2.7, run on the simulator, each against the
+answer the manual prints (extracted by tools/zbasic_examples.py into tests/data)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from hil.controller import SimulatedController
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data" / "zbasic_manual_examples.json"
+MANUAL_TXT = ROOT.parent / "shared" / "vendor" / "zmotion" / "docs" / "ZBASIC-programming-manual-v2.7.txt"
+EXAMPLES = json.loads(DATA.read_text(encoding="utf-8"))["examples"]
+
+#: examples whose printed answer is a mistake of the manual: (page, program) -> (our answer, why)
+ERRATA = {
+    (111, "PRINT 1 AND 2\n"): ("0", "the OR entry's example reads `print 1and2` and prints 3, the answer of "
+                                    "1 OR 2; 1 AND 2 is 0, as the AND entry's own example on p.110 prints"),
+}
+
+
+def answer_of(program: str) -> str:
+    c = SimulatedController()
+    c.load(program, "example.bas")
+    c.run(0.1)
+    assert len(c.console) == 1, c.console
+    return c.console[0]
+
+
+def same_answer(ours: str, manual: str) -> bool:
+    """Numbers agree to the decimals the manual prints (it prints 0.5000 or 1.04720 where we print 0.5 and
+    1.0472); text must be equal."""
+    try:
+        a, m = float(ours), float(manual)
+    except ValueError:
+        return ours.strip() == manual.strip()
+    decimals = len(manual.split(".")[1]) if "." in manual else 0
+    return abs(a - m) <= 0.5 * 10.0 ** -decimals + 1e-12
+
+
+def test_the_data_is_what_the_script_extracts_from_the_manual():
+    if not MANUAL_TXT.is_file():
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(f"vendor manual missing in CI: {MANUAL_TXT}")
+        pytest.skip("vendor manual not present (../shared/vendor/zmotion/docs)")
+    spec = importlib.util.spec_from_file_location("zbasic_examples_tool", ROOT / "tools" / "zbasic_examples.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.extract(MANUAL_TXT.read_text(encoding="utf-8")) == json.loads(DATA.read_text(encoding="utf-8"))
+
+
+def test_the_corpus_covers_operators_math_and_text_functions():
+    pages = {e["page"] for e in EXAMPLES}
+    assert len(EXAMPLES) >= 30 and {106, 110, 112, 113, 114, 119} <= pages
+
+
+#: known differences of ours from the manual, not yet fixed: (page, program) -> reason (strict: a fix makes the
+#: test fail until the entry is removed)
+OPEN = {
+    (112, "PRINT 1 EQV 1\n"): "EQV is NOT(a XOR b) on 32 bits here (1 EQV 1 = -1); the manual's table (p.111) and "
+                              "example (p.112) give 1 -- reported to the controller half (issue 17)",
+}
+
+
+def _param(e: dict) -> object:
+    why = OPEN.get((e["page"], e["program"]))
+    marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
+    return pytest.param(e, id=f"p{e['page']}-{e['program'].strip()}", marks=marks)
+
+
+@pytest.mark.parametrize("ex", [_param(e) for e in EXAMPLES])
+def test_manual_example_prints_the_manuals_answer(ex):
+    ours = answer_of(ex["program"])
+    fix = ERRATA.get((ex["page"], ex["program"]))
+    if fix is not None:
+        assert ours == fix[0] and not same_answer(ours, ex["expect"]), fix[1]
+    else:
+        assert same_answer(ours, ex["expect"]), f"manual p.{ex['page']} prints {ex['expect']!r}, we print {ours!r}"
+
+
+def test_same_answer_is_not_loose():
+    assert same_answer("0.5", "0.5000") and same_answer("1.0472", "1.04720") and same_answer("1.7321", "1.732")
+    assert not same_answer("0.5001", "0.5000") and not same_answer("3", "2") and not same_answer("b", "B")
