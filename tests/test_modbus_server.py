@@ -37,16 +37,22 @@ def _mbap(tid: int, body: bytes, unit: int = 1) -> bytes:
     return struct.pack(">HHHB", tid, 0, len(body) + 1, unit) + body
 
 
+_pending: dict[int, bytes] = {}  # bytes received past the last frame, per socket
+
+
 def _recv_frame(sock: socket.socket, timeout: float = 2.0) -> bytes:
-    """One whole MBAP frame (header included)."""
+    """One whole MBAP frame (header included); bytes of the next frames are kept for the next call."""
     sock.settimeout(timeout)
-    buf = b""
+    buf = _pending.pop(sock.fileno(), b"")
     while len(buf) < 6 or len(buf) < 6 + int.from_bytes(buf[4:6], "big"):
-        chunk = sock.recv(4096)
+        chunk = sock.recv(65536)
         if not chunk:
             raise ConnectionError(f"closed after {buf!r}")
         buf += chunk
-    return buf
+    size = 6 + int.from_bytes(buf[4:6], "big")
+    if len(buf) > size:
+        _pending[sock.fileno()] = buf[size:]
+    return buf[:size]
 
 
 def _read_hr(sock: socket.socket, tid: int, reg: int = 0) -> bytes:
@@ -62,7 +68,9 @@ def mtcp():
 
 
 def _connect(ep: ModbusTcpServer) -> socket.socket:
-    return socket.create_connection((ep.host, ep.port), timeout=2.0)
+    s = socket.create_connection((ep.host, ep.port), timeout=2.0)
+    _pending.pop(s.fileno(), None)
+    return s
 
 
 # ------------------------------------------------------------------ every function code
@@ -307,3 +315,27 @@ def test_rtu_request_arriving_byte_by_byte_is_answered_once():
     replies = [server.feed(frame[i:i + 1], time.monotonic()) for i in range(len(frame))]
     assert [r for r in replies if r][0][:6] == bytes([1, 16, 0, 5, 0, 2])
     assert sum(1 for r in replies if r) == 1 and list(server.c.modbus_regs[5:7]) == [7, 8]
+
+
+def test_pipelined_requests_are_all_answered_in_order(mtcp):
+    with _connect(mtcp) as s:
+        s.sendall(b"".join(_mbap(i, struct.pack(">BHH", 3, i % 50, 1)) for i in range(300)))
+        tids = [int.from_bytes(_recv_frame(s)[:2], "big") for _ in range(300)]
+    assert tids == list(range(300))
+
+
+def test_a_client_that_stopped_reading_is_served_again_once_it_reads(mtcp):
+    from hil.link import modbus_tcp
+
+    s = _connect(mtcp)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 65536)
+    n = 3000  # ~770 KB of replies: far past both the server's buffer and the kernels'
+    s.sendall(b"".join(_mbap(i & 0xFFFF, struct.pack(">BHH", 3, 0, 125)) for i in range(n)))
+    deadline = time.monotonic() + 5.0
+    while not any(len(c.tx) >= modbus_tcp.MAX_PENDING_OUT for c in list(mtcp._clients.values())):
+        assert time.monotonic() < deadline, "the client was never parked"
+        time.sleep(0.01)
+    time.sleep(0.2)  # parked (back-pressure), not dropped
+    got = [int.from_bytes(_recv_frame(s, timeout=5.0)[:2], "big") for _ in range(n)]
+    s.close()
+    assert got == list(range(n)) and mtcp.dropped == 0

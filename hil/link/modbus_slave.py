@@ -340,15 +340,26 @@ class ModbusTcpSlave:
         self.bad = 0
         bound_pymodbus_log()
 
-    def feed(self, buf: bytearray, lock: Any) -> bytes | None:
-        """Consume every complete request in ``buf`` (in place); return the responses.
+    @staticmethod
+    def has_frame(buf: bytes | bytearray) -> bool:
+        """True when ``buf`` starts with a whole MBAP frame (or a header that has lost its framing)."""
+        if len(buf) < 7:
+            return False
+        length = int.from_bytes(buf[4:6], "big")
+        return not 2 <= length <= MAX_MBAP_LENGTH or len(buf) >= 6 + length
+
+    def feed(self, buf: bytearray, lock: Any, limit: int | None = None) -> bytes | None:
+        """Consume the complete requests in ``buf`` (in place, at most ``limit`` of them); return the
+        responses.
 
         None means the byte stream has lost its framing (an MBAP length beyond 254 bytes or below 2):
         the caller closes the connection, as there is no way to find the next request.
         A frame with a protocol id other than 0 or for another unit is consumed unanswered.
         """
         out = bytearray()
-        while len(buf) >= 7:
+        done = 0
+        while len(buf) >= 7 and (limit is None or done < limit):
+            done += 1
             tid, pid, length, unit = int.from_bytes(buf[0:2], "big"), int.from_bytes(buf[2:4], "big"), \
                 int.from_bytes(buf[4:6], "big"), buf[6]
             if not 2 <= length <= MAX_MBAP_LENGTH:

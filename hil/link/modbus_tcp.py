@@ -4,7 +4,10 @@ One thread runs a :mod:`selectors` loop (epoll on Linux: no ``select`` limit of 
 descriptors) over the listening socket and every client. Sockets are non-blocking and each
 client has its own send buffer, so a client that sends but never reads only fills its own
 buffer: past :data:`MAX_PENDING_OUT` bytes the server stops reading that client's requests
-(back-pressure) and keeps serving everyone else. At most ``max_clients`` connections are served
+(back-pressure) and keeps serving everyone else. Each loop round answers at most
+:data:`FRAMES_PER_ROUND` requests per client (the rest wait in its receive buffer, at most
+:data:`MAX_PENDING_IN` bytes), so a client that pipelines thousands of requests gets its turn
+like one that sends one at a time, not the whole server. At most ``max_clients`` connections are served
 at once; a further one is accepted and closed at once (the refusal; it is counted in
 ``refused``). Requests are answered by :class:`~hil.link.modbus_slave.ModbusTcpSlave` (a
 response or a Modbus exception response for every request).
@@ -32,6 +35,10 @@ MAX_CLIENTS = 64
 MAX_PENDING_OUT = 64 * 1024
 #: Bytes of unanswered request data kept per client (a few whole MBAP frames).
 MAX_PENDING_IN = 4 * 1024
+#: Requests answered per client per loop round.
+FRAMES_PER_ROUND = 4
+#: Kernel send buffer per client, bytes (small, so that back-pressure on a non-reader starts soon).
+KERNEL_SEND_BUFFER = 64 * 1024
 
 
 @dataclass
@@ -59,6 +66,7 @@ class ModbusTcpServer:
         self.refused = 0    #: connections refused because max_clients were being served
         self.dropped = 0    #: connections closed because their byte stream lost its framing
         self._clients: dict[int, _Client] = {}
+        self._backlog: set[int] = set()  #: clients with whole requests still waiting in their buffer
         self._sel = selectors.DefaultSelector()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -99,13 +107,17 @@ class ModbusTcpServer:
     def _run(self) -> None:
         try:
             while not self._stop.is_set():
-                events = self._sel.select(self.poll_interval)
+                events = self._sel.select(0 if self._backlog else self.poll_interval)
                 self.server.advance(time.monotonic())
                 for key, mask in events:
                     if key.fileobj is self.sock:
                         self._accept()
                     else:
                         self._service(key.fileobj, mask)
+                for fd in list(self._backlog):
+                    c = self._clients.get(fd)
+                    if c is not None:
+                        self._service(c.sock, 0)
         except BaseException as exc:  # noqa: BLE001 - reported through .error / .alive
             self.error = exc
         finally:
@@ -131,6 +143,7 @@ class ModbusTcpServer:
                 conn.close()
                 continue
             conn.setblocking(False)
+            conn.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, KERNEL_SEND_BUFFER)
             self._clients[conn.fileno()] = _Client(conn)
             self._sel.register(conn, selectors.EVENT_READ)
 
@@ -141,25 +154,34 @@ class ModbusTcpServer:
         try:
             if mask & selectors.EVENT_WRITE:
                 self._flush(c)
-            if mask & selectors.EVENT_READ and not self._receive(c):
+            if mask & selectors.EVENT_READ and len(c.rx) < MAX_PENDING_IN:
+                data = c.sock.recv(MAX_PENDING_IN - len(c.rx))
+                if not data:
+                    self._close(c)
+                    return
+                c.rx += data
+            if not self._answer(c):
+                self.dropped += 1
                 self._close(c)
                 return
             self._rearm(c)
         except OSError:  # reset by the peer, broken pipe: that client only
             self._close(c)
 
-    def _receive(self, c: _Client) -> bool:
-        """Read and answer what ``c`` sent; False when it closed or lost its framing."""
-        data = c.sock.recv(MAX_PENDING_IN)
-        if not data:
-            return False
-        c.rx += data
-        reply = self.slave.feed(c.rx, self.server.lock)
-        if reply is None or len(c.rx) > MAX_PENDING_IN:
-            self.dropped += 1
-            return False
-        c.tx += reply
-        self._flush(c)
+    def _answer(self, c: _Client) -> bool:
+        """Answer up to FRAMES_PER_ROUND of ``c``'s requests (while its replies fit); False when its
+        stream lost its framing. A client with whole requests left stays in the backlog."""
+        if len(c.tx) < MAX_PENDING_OUT:
+            reply = self.slave.feed(c.rx, self.server.lock, FRAMES_PER_ROUND)
+            if reply is None:
+                return False
+            c.tx += reply
+            self._flush(c)
+        fd = c.sock.fileno()
+        if len(c.tx) < MAX_PENDING_OUT and self.slave.has_frame(c.rx):
+            self._backlog.add(fd)
+        else:
+            self._backlog.discard(fd)
         return True
 
     def _flush(self, c: _Client) -> None:
@@ -171,12 +193,14 @@ class ModbusTcpServer:
             del c.tx[:sent]
 
     def _rearm(self, c: _Client) -> None:
-        """Read while the client's queued responses are below MAX_PENDING_OUT; write while any wait."""
-        want = (selectors.EVENT_READ if len(c.tx) < MAX_PENDING_OUT else 0) | \
-            (selectors.EVENT_WRITE if c.tx else 0)
-        self._sel.modify(c.sock, want or selectors.EVENT_WRITE)
+        """Read while the client's queued responses and requests are below their caps; write while
+        responses wait. A client that fills both caps is left alone until it reads."""
+        read = len(c.tx) < MAX_PENDING_OUT and len(c.rx) < MAX_PENDING_IN
+        want = (selectors.EVENT_READ if read else 0) | (selectors.EVENT_WRITE if c.tx else 0)
+        self._sel.modify(c.sock, want or selectors.EVENT_WRITE)  # (nothing wanted: it is in the backlog)
 
     def _close(self, c: _Client) -> None:
+        self._backlog.discard(c.sock.fileno())
         self._clients.pop(c.sock.fileno(), None)
         try:
             self._sel.unregister(c.sock)
