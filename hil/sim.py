@@ -33,7 +33,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -71,6 +71,26 @@ class SimResult:
     cycles: int | None
     #: notes on the program (files skipped, undeclared names made file variables ...; hil.project.load_into)
     notes: tuple[str, ...] = ()
+    #: the SCOPE/TRIGGER capture: channel label ("" without SCOPE) and (tick, value) samples (hil.controller.scope)
+    scope: tuple[str, tuple[tuple[int, float], ...]] = ("", ())
+
+
+@dataclass(frozen=True)
+class RunContext:
+    """What a custom runner of :func:`simulate_program` may need besides the loaded controller."""
+
+    robot: Robot
+    table: PulseTable | None  # the pulse table, columns relabelled to the robot's axes
+    cycles: int | None  # cycles the manifest says the program plays (0 = endless), None if unknown
+
+
+#: ``runner(controller, seconds, inputs, ctx) -> Trace``: runs a loaded controller (see simulate_program).
+Runner = Callable[[Any, float, "list[tuple[float, int, int]] | None", RunContext], Any]
+
+
+def _plain_run(controller: Any, seconds: float, inputs: list[tuple[float, int, int]] | None,
+               ctx: RunContext) -> Any:
+    return controller.run(seconds=seconds, inputs=inputs)
 
 
 # ----------------------------------------------------------------------------- input files
@@ -212,6 +232,8 @@ def simulate_program(
     extra_programs: tuple[str | Path, ...] = (),
     missing_drives: tuple[int, ...] = (),
     full_trace: bool = False,
+    runner: Runner | None = None,
+    io: tuple[int, int] | None = None,
 ) -> SimResult:
     """Run a ``.bas`` program on the simulated ZMC432 for at most ``seconds`` and validate its trace.
 
@@ -238,6 +260,9 @@ def simulate_program(
     banner (contract C1) is released at once (:class:`StartRelease`).  With a table, whole cycles the
     simulator proves equal are not stored (:mod:`hil.controller.periodic`); ``full_trace`` stores
     every tick (for ``--trace`` and ``--plot``); a failure is always re-checked on the full trace.
+    ``runner`` runs the loaded controller instead of ``controller.run`` (the live view's paced,
+    stepwise run, :mod:`hil.live`); it must run the same ticks and return the controller's trace.
+    ``io``: the controller's ``(inputs, outputs)`` instead of the robot file's (expansion I/O).
     """
     from codegen.bundle import load_bundle
     from codegen.fileio import read_text
@@ -302,7 +327,7 @@ def simulate_program(
     try:
         # a user's program without a table may use every axis number the controller has (max_axes)
         controller = controller_for(robot, missing_drives=tuple(missing_drives),
-                                    axes=None if table is not None else robot.controller.max_axes)
+                                    axes=None if table is not None else robot.controller.max_axes, io=io)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
     try:
@@ -324,7 +349,8 @@ def simulate_program(
     if table is not None and not full_trace:
         controller.set_period(table.cycle_ticks)  # prove whole cycles equal instead of storing them
     try:
-        trace = controller.run(seconds=float(seconds), inputs=inputs or None)
+        ctx = RunContext(robot, table, cycles)
+        trace = (runner or _plain_run)(controller, float(seconds), inputs or None, ctx)
     except BasicError as exc:
         raise ParameterError(str(exc)) from None
 
@@ -351,8 +377,9 @@ def simulate_program(
         trace = trace.expanded()  # exact ticks and counts in every message
         report = judge(trace)
     run_notes += release.notes()
+    label, samples = controller.scope_capture()
     return SimResult(trace, report, list(trace.console), program, ppath, mpath, table, plan, robot,
-                     template, cycles, (*notes, *run_notes, *report.notes))
+                     template, cycles, (*notes, *run_notes, *report.notes), (label, tuple(samples)))
 
 
 @dataclass(frozen=True)
