@@ -20,12 +20,6 @@ from fake_zmotion_alt import build as alt
 pytestmark = pytest.mark.skipif(alt.compiler() is None,
                                 reason="no C compiler (cc/gcc/clang) to build the alternative fake libzmotion.so")
 
-ALT_KEYS = ("ALT_MAX", "ALT_TABLE_FMT", "ALT_MSG_CHUNK", "ALT_MSG_EMPTY", "ALT_MSG_PRE", "ALT_MSG_CRLF",
-            "ALT_MSG_NONUL", "ALT_STATE_ZERO", "ALT_STATE", "ALT_OPEN_ERR", "ALT_DOWN_ERR", "ALT_EXEC_ERR",
-            "ALT_NOANSWER", "ALT_TABLE_BAD", "ALT_BANNER_BAD", "ALT_REFUSE", "ALT_NODESC", "ALT_ZPJ",
-            "ALT_DIRECT", "ALT_ASSIGN", "ALT_DPOS", "ALT_RESUME", "ALT_BASDIR", "ALT_SETTIMEOUT", "ALT_QUERY", "ALT_RELEASED", "ALT_MSG_STALE", "ALT_MSG_NOPROG", "ALT_BLOCK", "ALT_BLOCK_S", "ALT_LOG", "ZMOTION_LIB")
-
-
 @pytest.fixture(scope="module")
 def libdir(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("altzmotion")
@@ -41,16 +35,12 @@ def lib(libdir) -> Path:
 
 @pytest.fixture(scope="module")
 def trot(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("altbundle") / "trot.bas"
-    r = run_entry("generate", "--trajectory", "quintic", "-o", out)
-    assert r.returncode == 0, r.stderr
-    return out
+    return alt.generated_trot(tmp_path_factory.mktemp("altbundle"), "trot.bas")
 
 
 @pytest.fixture(autouse=True)
 def _clean_env(monkeypatch):
-    for k in ALT_KEYS:
-        monkeypatch.delenv(k, raising=False)
+    alt.clear_variants(monkeypatch)
 
 
 def upload(lib: Path, bas: Path, *extra: object, env: dict[str, str] | None = None,

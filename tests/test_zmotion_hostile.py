@@ -21,9 +21,6 @@ from fake_zmotion_alt import build as alt
 
 pytestmark = pytest.mark.skipif(alt.compiler() is None, reason="no C compiler to build the hostile libraries")
 
-ALT_KEYS = ("ALT_CTOR", "ALT_CRASH", "ALT_EXIT", "ALT_NOISE", "ALT_ERRLINE", "ALT_STATE", "ALT_MSG_STALE",
-            "ALT_REFUSE", "ALT_BLOCK", "ALT_BLOCK_S", "ALT_DOWN_ERR", "ZMOTION_LIB")
-
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory) -> Path:
@@ -32,16 +29,12 @@ def lib(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def trot(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("hostilebundle") / "trot.bas"
-    r = run_entry("generate", "--trajectory", "quintic", "-o", out)
-    assert r.returncode == 0, r.stderr
-    return out
+    return alt.generated_trot(tmp_path_factory.mktemp("hostilebundle"), "trot.bas")
 
 
 @pytest.fixture(autouse=True)
 def _clean_env(monkeypatch):
-    for k in ALT_KEYS:
-        monkeypatch.delenv(k, raising=False)
+    alt.clear_variants(monkeypatch)
 
 
 def upload(lib: Path, bas: Path, *extra: object, env: dict[str, object] | None = None):
@@ -167,3 +160,22 @@ def test_a_state_that_is_not_running_after_the_release_fails_the_upload(lib, tro
     with load(lib) as z, pytest.raises(StepFailed) as exc:
         upload_zmotion(trot, Target(ip="127.0.0.1"), lib=StopsAfterRelease(z), run=True, state_timeout=0.2)
     assert exc.value.step == 7 and "controller state 0 (stopped)" in str(exc.value)
+
+
+@pytest.mark.parametrize("reader", ["_SelectReplies", "_ThreadReplies"])
+def test_both_ways_of_awaiting_a_reply_give_the_same_answers_and_the_same_bound(lib, monkeypatch, reader):
+    """POSIX waits with select in the calling thread, Windows with a reader thread: the same
+    session through either gives the same replies, and a call that never returns the same error."""
+    from hil.zmotion import session
+
+    monkeypatch.setattr(session, "REPLY_READER", getattr(session, reader))
+    monkeypatch.setenv("ALT_BLOCK", "state")
+    monkeypatch.setenv("ALT_BLOCK_S", "30")
+    with session.load(lib) as z, z.open_eth("127.0.0.1") as conn:
+        assert z.describe(30001) == "ack error"
+        assert conn.execute("?*max").count("max_") > 3
+        conn.set_timeout(100)
+        t0 = time.monotonic()
+        with pytest.raises(session.LibraryDied, match=r"ZMC_GetState: the library did not return within 1\.2 s"):
+            conn.state()
+        assert time.monotonic() - t0 < 5

@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from cli_entry import run_entry
+from fake_zmotion_alt import build as alt
 
 ROOT = Path(__file__).resolve().parents[1]
 VENDOR_LIBS = ROOT.parent / "shared" / "vendor" / "zmotion" / "lib"
@@ -69,10 +70,7 @@ def broken() -> Path:
 @pytest.fixture(scope="module")
 def trot(tmp_path_factory) -> Path:
     """The generated trot under its 26-byte default-style name (one byte over the rule)."""
-    out = tmp_path_factory.mktemp("realbundle") / "quadruped-trot-quintic.bas"
-    r = run_entry("generate", "--trajectory", "quintic", "-o", out)
-    assert r.returncode == 0, r.stderr
-    return out
+    return alt.generated_trot(tmp_path_factory.mktemp("realbundle"), "quadruped-trot-quintic.bas")
 
 
 def one_line(err: str) -> str:

@@ -25,10 +25,12 @@ from __future__ import annotations
 import hashlib
 import os
 import queue
+import select
 import signal
 import subprocess
 import sys
 import threading
+import time
 import weakref
 from pathlib import Path
 from typing import Any
@@ -36,8 +38,7 @@ from typing import Any
 from codegen.errors import ZmcGaitError
 
 from . import wire
-from .binding import (STATE_NAMES, LibraryLocation, LibraryMissingError, ZmotionError, locate,  # noqa: F401
-                      short_text)
+from .binding import LibraryLocation, LibraryMissingError, ZmotionError, locate, short_text
 
 #: Wall seconds the child may take to start, load the library (its constructors, dlopen,
 #: ZMC_LinuxLibInit) and answer.
@@ -154,6 +155,60 @@ def _reap(proc: subprocess.Popen) -> None:
         pass
 
 
+class _SelectReplies:
+    """POSIX: the replies read in the calling thread, waiting with ``select`` (no thread hand-off)."""
+
+    def __init__(self, pipe: Any) -> None:
+        self.fd = pipe.fileno()
+        self.buf = bytearray()
+
+    def get(self, limit: float) -> dict[str, Any] | None:
+        """The next reply; None when the pipe ended or carried garbage; TimeoutError after ``limit`` s."""
+        deadline = time.monotonic() + limit
+        while True:
+            try:
+                got = wire.take_frame(self.buf)
+            except wire.FrameError:
+                return None
+            if got is not None:
+                return got
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError
+            if select.select([self.fd], [], [], left)[0]:
+                chunk = os.read(self.fd, 65536)
+                if not chunk:
+                    return None
+                self.buf += chunk
+
+
+class _ThreadReplies:
+    """Elsewhere (Windows pipes cannot be selected): a reader thread of zmc-gait's own fills a
+    queue; waiting on it is bounded the same way."""
+
+    def __init__(self, pipe: Any) -> None:
+        self.pipe = pipe
+        self.queue: "queue.Queue[dict[str, Any] | None]" = queue.Queue()
+        threading.Thread(target=self._read, daemon=True, name="zmotion-replies").start()
+
+    def _read(self) -> None:
+        try:
+            while True:
+                self.queue.put(wire.read_frame(self.pipe))
+        except (wire.FrameError, OSError, ValueError):
+            self.queue.put(None)
+
+    def get(self, limit: float) -> dict[str, Any] | None:
+        try:
+            return self.queue.get(timeout=limit)
+        except queue.Empty:
+            raise TimeoutError from None
+
+
+#: How replies are awaited on this platform.
+REPLY_READER = _ThreadReplies if sys.platform.startswith("win") else _SelectReplies
+
+
 class Child:
     """One supervised child process: :meth:`request` sends a request and waits for its reply
     at most a given number of wall seconds."""
@@ -163,17 +218,9 @@ class Child:
         self.dead: str | None = None  #: why the child can no longer be used
         self.proc = subprocess.Popen([sys.executable, "-c", _BOOT, _ROOT], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, close_fds=True)
-        self._replies: "queue.Queue[dict[str, Any] | None]" = queue.Queue()
-        threading.Thread(target=self._read_replies, daemon=True, name="zmotion-replies").start()
+        self._replies = REPLY_READER(self.proc.stdout)
         threading.Thread(target=self._drain_noise, daemon=True, name="zmotion-output").start()
         self._finalizer = weakref.finalize(self, _reap, self.proc)
-
-    def _read_replies(self) -> None:
-        try:
-            while True:
-                self._replies.put(wire.read_frame(self.proc.stdout))
-        except (wire.FrameError, OSError, ValueError):
-            self._replies.put(None)
 
     def _drain_noise(self) -> None:
         try:
@@ -210,8 +257,8 @@ class Child:
         except (OSError, ValueError):
             raise self._ended(call, "ended") from None
         try:
-            reply = self._replies.get(timeout=limit)
-        except queue.Empty:
+            reply = self._replies.get(limit)
+        except TimeoutError:
             raise self._ended(call, f"the library did not return within {limit:g} s; its process was "
                                     "stopped") from None
         if reply is None:

@@ -35,15 +35,36 @@ def _read_exact(inp: BinaryIO, n: int) -> bytes:
     return bytes(buf)
 
 
-def read_frame(inp: BinaryIO) -> dict[str, Any]:
-    """The next frame's object; :class:`FrameError` at the end of the pipe or on garbage."""
-    (n,) = struct.unpack(">I", _read_exact(inp, 4))
+def _length(head: bytes) -> int:
+    (n,) = struct.unpack(">I", head)
     if n > MAX_FRAME_BYTES:
         raise FrameError(f"a frame of {n} bytes (at most {MAX_FRAME_BYTES})")
+    return n
+
+
+def _decode(data: bytes) -> dict[str, Any]:
     try:
-        obj = json.loads(_read_exact(inp, n).decode("ascii"))
+        obj = json.loads(data.decode("ascii"))
     except (UnicodeDecodeError, ValueError) as exc:
         raise FrameError(f"not a frame: {exc}") from None
     if not isinstance(obj, dict):
         raise FrameError("not a frame: not an object")
     return obj
+
+
+def read_frame(inp: BinaryIO) -> dict[str, Any]:
+    """The next frame's object; :class:`FrameError` at the end of the pipe or on garbage."""
+    return _decode(_read_exact(inp, _length(_read_exact(inp, 4))))
+
+
+def take_frame(buf: bytearray) -> dict[str, Any] | None:
+    """The first whole frame in ``buf`` (removed from it), or None while it is incomplete;
+    :class:`FrameError` on garbage."""
+    if len(buf) < 4:
+        return None
+    n = _length(bytes(buf[:4]))
+    if len(buf) < 4 + n:
+        return None
+    data = bytes(buf[4:4 + n])
+    del buf[:4 + n]
+    return _decode(data)
