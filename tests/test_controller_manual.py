@@ -414,3 +414,22 @@ def test_arrays_that_fit_the_controller_memory_are_accepted():
     n = N.ARRAY_SPACE // 1_000_000
     _, tr = run("".join(f"DIM a{i}(1000000)\n" for i in range(n)) + f"a{n - 1}(999999) = 3\n? a{n - 1}(999999)\n")
     assert tr.console == ["3"]
+
+
+def test_servo_is_a_stored_axis_parameter():
+    """p.146: SERVO = ON/OFF, the closed-loop switch (stored: every simulated axis is ideal)."""
+    _, tr = run("SERVO AXIS(1) = ON\n? SERVO(1), SERVO(0)\n")
+    assert tr.console == ["1\t0"]
+
+
+def test_scope_on_without_its_settings_is_refused():
+    """What SCOPE(ON) alone reuses is not documented: refused, not guessed."""
+    with pytest.raises(BasicError) as e:
+        run("SCOPE(ON)\n")
+    assert "settings" in e.value.message
+
+
+def test_scope_channel_may_be_a_read_back():
+    """A channel is any axis parameter, also one computed when read (VP_SPEED, p.149)."""
+    c, _ = run(STRAIGHT + "SCOPE(ON, 100, 0, 2, VP_SPEED(0))\nMOVE(100)\nDELAY 50\nTRIGGER\nWAIT IDLE\nDELAY 300\n")
+    assert c.table[:3].tolist() == [100.0, 100.0, 100.0]

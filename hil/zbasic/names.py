@@ -258,6 +258,7 @@ _PARAM_LIST = [
     ("MSPEED", False, 2, 0.0, "measured speed, units/s (= demand speed: ideal axis)"),
     ("VP_SPEED", False, 2, 0.0, "speed of the current move, units/s (the base axis of a group: the vector speed)"),
     ("REMAIN", False, 2, 0.0, "distance of the current move still to go, units (the base axis: vector distance)"),
+    ("SERVO", True, 0, 0.0, "closed-loop switch ON/OFF [manual p.146] (controller: stored; every axis is an ideal pulse axis)"),
 ]
 
 #: axis parameters the controller computes when read (compiled as ``_fn(name, axis)``), not stored
