@@ -177,3 +177,83 @@ def test_tostr_width_and_decimals_by_hand(args, text):
     """Worked by hand: the decimals shrink until the width fits (p.119), then the text is right-justified."""
     from hil.zbasic.runtime_text import _tostr
     assert _tostr(*args) == text
+
+
+# --- forms of published programs (our own programs in their idiom; the source is named) ------------
+
+def test_waitidle_in_one_word_waits_for_that_axis():
+    """A published EtherCAT start-up template writes WAITIDLE(i) (the manual, p.98, writes WAIT IDLE)."""
+    c = SimulatedController()
+    c.load("MOVE(10) AXIS(2)\nWAITIDLE(2)\n?DPOS(2)\nMOVE(5) AXIS(0)\nWAITIDLE\n?DPOS(0)\n", "w.bas")
+    c.run(2.0)
+    assert c.console == ["10", "5"]
+
+
+def test_waitidle_with_two_axes_is_refused():
+    e = error_of("WAITIDLE(1, 2)\n")
+    assert e.line == 1 and "WAITIDLE takes at most one axis" in e.message
+
+
+def test_run_with_a_bare_file_name_starts_that_file(tmp_path):
+    """NSW-Software/AC30x_ZBasic_Rev04 GHome.bas: ``RUN GXYZHome`` (no quotes, no .bas)."""
+    from hil.project import load_into, load_project
+    (tmp_path / "main.bas").write_text("RUN homing\nDELAY 5\n?\"main\"\n")
+    (tmp_path / "homing.bas").write_text("?\"homing\"\n")
+    c = SimulatedController()
+    load_into(c, load_project([tmp_path / "main.bas", tmp_path / "homing.bas"]))
+    c.run(0.1)
+    assert c.console == ["homing", "main"]
+
+
+def test_run_with_a_bare_name_of_no_file_is_refused_with_its_location(tmp_path):
+    e = error_of("x = 1\nRUN homing\n")
+    assert (e.line, e.col) == (2, 5) and 'RUN "homing": no such file' in e.message
+
+
+def test_run_with_a_variable_as_the_name_is_refused():
+    e = error_of("DIM f\nf = 1\nRUN f\n")
+    assert e.line == 3 and "RUN takes a file name in quotes" in e.message
+
+
+AC30X_LIKE_VARS = """'系统状态 0:未知 1:就绪 3:错误
+GLOBAL SysState, ErrCode, AxisCount
+AxisCount = 3
+GLOBAL HOME_PROF(5)
+HOME_PROF(0, 25, 50, 500, 500, 0)
+"""
+AC30X_LIKE_INIT = """SysState = 2
+SLOT_SCAN(0)
+IF RETURN = 0 THEN
+\tErrCode = 100
+\tGOTO failed
+ENDIF
+IF NODE_COUNT(0) < AxisCount THEN
+\tErrCode = 101
+\tGOTO failed
+ENDIF
+FOR i = 0 TO NODE_COUNT(0) - 1
+\tPRINT "AXIS DETECTED: AXIS" + (i + 6)
+NEXT
+SysState = 1
+END
+failed:
+SysState = 3
+PRINT "INIT ErrorCode: " + ErrCode
+PRINT "SysState: " + SysState
+END
+"""
+
+
+def test_a_start_up_in_the_ac30x_idiom_reports_its_error_code_in_text(tmp_path):
+    """The shape of NSW-Software/AC30x_ZBasic_Rev04 (Main.bas RUNs Variables.bas, then INITSYSTEM.bas,
+    which joins text and numbers with +): a controller without an EtherCAT bus fails SLOT_SCAN, error 100."""
+    from hil.project import load_into, load_project
+    (tmp_path / "Main.bas").write_bytes('RUN "Variables.bas"\r\nDELAY 2\r\nRUN "INITSYSTEM"\r\n'.encode("gbk"))
+    (tmp_path / "Variables.bas").write_bytes(AC30X_LIKE_VARS.replace("\n", "\r\n").encode("gbk"))
+    (tmp_path / "INITSYSTEM.bas").write_bytes(AC30X_LIKE_INIT.replace("\n", "\r\n").encode("gbk"))
+    (tmp_path / "AC.zpj").write_text("[FileList]\nFile1=Main.bas\nFileType1=1\nAutoRun1=0\nFile2=Variables.bas\n"
+                                      "FileType2=1\nAutoRun2=-1\nFile3=INITSYSTEM.bas\nFileType3=1\nAutoRun3=-1\n")
+    c = SimulatedController()
+    load_into(c, load_project([tmp_path / "AC.zpj"]))
+    c.run(1.0)
+    assert c.console == ["INIT ErrorCode: 100", "SysState: 3"]

@@ -1313,10 +1313,13 @@ class _Compiler:
         self.command(st, st, name_tok, args, axis_node, chan, bare=True)
 
     def file_arg(self, node: Any, what: str) -> str:
-        """The project file named by a string argument of RUN/STOP (matched without case)."""
-        if not (isinstance(node, Tree) and node.data == "str_"):
+        """The project file named by a string argument of RUN/STOP (matched without case).  A bare name
+        that is no variable of the program (``RUN GXYZHome``, seen in a published project; the manual
+        writes the name in quotes) names the file too."""
+        bare = self.bare_file_name(node)
+        if not (isinstance(node, Tree) and node.data == "str_") and bare is None:
             raise self.err(node, f"{what} takes a file name in quotes, e.g. {what} \"main.bas\"")
-        fname = str(node.children[0])[1:-1]
+        fname = bare if bare is not None else str(node.children[0])[1:-1]
         want = {fname.upper()}
         if "." not in fname.replace("\\", "/").rsplit("/", 1)[-1]:
             want.add(fname.upper() + ".BAS")  # RUN "a" is a.bas (manual p.100)
@@ -1325,6 +1328,29 @@ class _Compiler:
                 return f
         known = ", ".join(self.S.files) or "none"
         raise self.err(node, f"{what} \"{fname}\": no such file in the program (files: {known})")
+
+    def bare_file_name(self, node: Any) -> str | None:
+        """The text of a bare name (no index, no AXIS) that is neither a variable nor an array, else None."""
+        if not (isinstance(node, Tree) and node.data == "ref") or node.children[1] is not None \
+                or node.children[-1] is not None:
+            return None
+        name = str(node.children[0])
+        if self.lookup_var(name.upper()) is not None or self.lookup_array(name.upper()) is not None:
+            return None
+        return name
+
+    def wait_idle_call(self, st: Tree, ref: Any, args: list[Any], axis_node: Any) -> None:
+        """``WAITIDLE`` / ``WAITIDLE(n)``: WAIT IDLE written as one word (a published EtherCAT start-up
+        template writes ``WAITIDLE(i)``; the manual, p.98, writes ``WAIT IDLE``)."""
+        if len(args) > 1 or (args and axis_node is not None):
+            raise self.err(ref, "WAITIDLE takes at most one axis: WAITIDLE(n)")
+        if self.online:
+            raise self.err(st, "WAIT is not allowed online")
+        axn = args[0] if args else axis_node
+        if axn is None:
+            self.emit(st, "wait_idle")
+            return
+        self.emit(st, "wait_until", Expr(f"_idle({self.expr(axn).src})", 1))
 
     def command(self, st: Tree, ref: Any, name_tok: Token, args: list[Any], axis_node: Any, chan: Any,
                 bare: bool = False) -> None:
@@ -1349,6 +1375,9 @@ class _Compiler:
                 idx = start if k == 0 else self.fold(f"({start.src} + {float(k)!r})", start,
                                                      Expr(repr(float(k)), 0, float(k)), ref)
                 self.emit(st, "let_arr", (arr[0], arr[1]), idx, self.expr(v))
+            return
+        if name == "WAITIDLE" and chan is None:
+            self.wait_idle_call(st, ref, args, axis_node)
             return
         why = N.unmodelled(name)
         if why and self.lookup_var(name) is None:

@@ -160,6 +160,7 @@ LANGUAGE_NAMES: frozenset[str] = frozenset({
     "_", "$",  # line continuation [p.88]; the hex-number prefix [p.110]
     "TRACE", "WARN", "CALL",  # PRINT's grammar [p.160]; the alias of GOSUB [p.94-95]
     "TIME$", "TOSTR", "VAL", "CHR", "HEX",  # text values [p.5, p.118-119, p.175]: hil.zbasic.runtime_text
+    "WAITIDLE",  # WAIT IDLE in one word, as a published start-up template writes it [p.98]
 })
 
 #: Names the simulated controller handles by special code in the compiler rather than through a table
