@@ -339,3 +339,9 @@ def test_a_client_that_stopped_reading_is_served_again_once_it_reads(mtcp):
     got = [int.from_bytes(_recv_frame(s, timeout=5.0)[:2], "big") for _ in range(n)]
     s.close()
     assert got == list(range(n)) and mtcp.dropped == 0
+
+
+def test_a_busy_modbus_tcp_port_is_a_one_line_error():
+    with socket.create_server(("127.0.0.1", 0)) as busy:
+        r = entry_run("sim", "serve", "--tcp", "0", "--modbus-tcp", str(busy.getsockname()[1]))
+    assert r.returncode == 2 and "cannot serve Modbus TCP on 127.0.0.1:" in r.stderr and "--modbus-tcp PORT" in r.stderr

@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from .errors import LinkError
 from .modbus_slave import ModbusTcpSlave
 
 #: Connections served at once by default; one more is refused.
@@ -60,7 +61,11 @@ class ModbusTcpServer:
         self.server = server
         self.slave = ModbusTcpSlave(server.context)
         self.max_clients = int(max_clients)
-        self.sock = socket.create_server((host, port), backlog=128)
+        try:
+            self.sock = socket.create_server((host, port), backlog=128)
+        except OSError as exc:
+            raise LinkError(f"cannot serve Modbus TCP on {host}:{port}: {exc.strerror or exc}; give another "
+                            "--modbus-tcp PORT (0 = any free port)") from None
         self.sock.setblocking(False)
         self.host, self.port = self.sock.getsockname()[:2]
         self.refused = 0    #: connections refused because max_clients were being served
