@@ -435,25 +435,9 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
         raise StepFailed(2, f"cannot open {target.describe()}: {exc}") from None
     ok = False
     try:
-        from codegen.controller_model import ControllerModel
-
-        try:
-            max_text = conn.execute("?*max")
-        except ZmotionError as exc:
-            raise StepFailed(2, f"?*max: {exc}") from None
-        limits = ControllerModel.from_max_text(normalise_max(max_text))
-        unknown = [name for name, value in _limit_items(limits) if value is None]
-        problems = _fit_problems(limits, exp)
-        if problems:
-            raise StepFailed(2, "the program does not fit this controller: " + "; ".join(problems))
+        limits, unknown = _check_limits(conn, exp)
         done(2, s, "fits" + (f" (not reported, unknown: {', '.join(unknown)})" if unknown else ""))
-
-        try:  # what an earlier program printed (an old banner among it) is not this program's
-            stale = _drain_messages(conn)
-        except ZmotionError as exc:
-            if conn.z.wedged():
-                raise StepFailed(2, f"ZMC_ReadMessage before the download: {exc}") from None
-            stale = 0  # a library may have no messages to give before a program is there
+        stale = _drain_stale(conn)
 
         shown = controller_name(path)
         s = start(3, ("ROM" if rom else "RAM") + f" as {shown} ({len(exp.data)} bytes)"
@@ -484,19 +468,7 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
             n_values = n_cmds = 0
         else:
             n_values, n_cmds = _verify_table(conn, exp, emit)
-        try:
-            dpos1 = numbers_reply(conn.execute(dpos_how), dpos_how) if dpos0 is not None else None  # the same command
-            problem = _settled_problem(conn, msgs, state_timeout, poll_interval)
-        except ZmotionError as exc:
-            raise StepFailed(6, str(exc)) from None
-        if problem:
-            raise StepFailed(6, problem)
-        if refusal(msgs):
-            raise StepFailed(6, f"the program refused after its banner: {refusal(msgs)}")
-        if dpos0 is not None and dpos1 != dpos0:
-            moved = [i for i, (a, b) in enumerate(zip(dpos0, dpos1)) if a != b]
-            raise StepFailed(6, f"axes {moved} moved before the release (DPOS {dpos0} -> {dpos1}): "
-                                "the program does not wait for its start flag")
+        _check_waiting(conn, msgs, dpos0, dpos_how, state_timeout, poll_interval)
         done(6, s, f"{n_values} values equal in {n_cmds} commands" if exp.banner.sha256 else
              "no TABLE to read: the program plays a table written over Modbus later (upload --modbus "
              "reads that back)")
@@ -505,8 +477,7 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
         release_note = ""
         if run:
             s = start(7, f"MODBUS_REG({exp.flag_reg})=1")
-            early = [m for m in msgs.lines if RELEASED_LINE in m]
-            if early:  # the program cannot have said it before the flag: an earlier run's output
+            if any(RELEASED_LINE in m for m in msgs.lines):  # not before the flag: an earlier run's output
                 raise StepFailed(7, f"'{RELEASED_LINE}' arrived before the start flag was set: the messages are "
                                     "an earlier run's, not this download's (was the controller running it already?)")
             release_note = _release(conn, msgs, exp, release_timeout, poll_interval, state_timeout)
@@ -523,6 +494,52 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
     finally:
         if not (ok and keep_open):
             conn.close()
+
+
+def _check_limits(conn: Connection, exp: Expectation) -> tuple[Any, list[str]]:
+    """Step 2 after the open: ``?*max``, and the program must fit it. Returns (the
+    :class:`~codegen.controller_model.ControllerModel`, the limits it did not report)."""
+    from codegen.controller_model import ControllerModel
+
+    try:
+        max_text = conn.execute("?*max")
+    except ZmotionError as exc:
+        raise StepFailed(2, f"?*max: {exc}") from None
+    limits = ControllerModel.from_max_text(normalise_max(max_text))
+    problems = _fit_problems(limits, exp)
+    if problems:
+        raise StepFailed(2, "the program does not fit this controller: " + "; ".join(problems))
+    return limits, [name for name, value in _limit_items(limits) if value is None]
+
+
+def _drain_stale(conn: Connection) -> int:
+    """Drop what an earlier program printed (an old banner among it is not this program's);
+    the number of lines dropped."""
+    try:
+        return _drain_messages(conn)
+    except ZmotionError as exc:
+        if conn.z.wedged():
+            raise StepFailed(2, f"ZMC_ReadMessage before the download: {exc}") from None
+        return 0  # a library may have no messages to give before a program is there
+
+
+def _check_waiting(conn: Connection, msgs: "_Messages", dpos0: list[float] | None, dpos_how: str,
+                   settle_s: float, poll: float) -> None:
+    """The end of step 6: still running, no refusal printed, and no axis moved since step 4
+    (read with the same command)."""
+    try:
+        dpos1 = numbers_reply(conn.execute(dpos_how), dpos_how) if dpos0 is not None else None
+        problem = _settled_problem(conn, msgs, settle_s, poll)
+    except ZmotionError as exc:
+        raise StepFailed(6, str(exc)) from None
+    if problem:
+        raise StepFailed(6, problem)
+    if refusal(msgs):
+        raise StepFailed(6, f"the program refused after its banner: {refusal(msgs)}")
+    if dpos0 is not None and dpos1 != dpos0:
+        moved = [i for i, (a, b) in enumerate(zip(dpos0, dpos1)) if a != b]
+        raise StepFailed(6, f"axes {moved} moved before the release (DPOS {dpos0} -> {dpos1}): "
+                            "the program does not wait for its start flag")
 
 
 def _download(conn: Connection, exp: Expectation, shown: str, rom: bool) -> None:

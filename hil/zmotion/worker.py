@@ -174,7 +174,11 @@ def _private_pipes() -> tuple[BinaryIO, BinaryIO]:
 
 
 def main() -> None:
-    """The child's entry point."""
+    """The child's entry point. Ctrl-C is zmc-gait's to handle (it closes the connection, then
+    ends this process): the child ignores SIGINT."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     inp, out = _private_pipes()
     serve(inp, out)
