@@ -9,7 +9,9 @@ three ways, best of ``--repeat`` interleaved runs each, in this process:
 * ``live, nobody watching``: ``--live`` at ``--speed 0`` (as fast as it can), the web server running,
   no browser connected -- the case the target is set for (ratio plain / live >= 0.5);
 * ``live, one page open``: the same with a page's frame callback pulling every 100 ms, done here by a
-  reader thread that calls ``LiveFeed.since`` like a session (no browser in a benchmark).
+  reader thread that calls ``LiveFeed.since`` like a session (no browser in a benchmark);
+* ``live, paced mode unpaced``: the stepwise run that ``--speed`` > 0 uses (a sample every 10 ticks,
+  every tick simulated), with no sleeping: the fastest ``--speed`` the view can keep up with.
 
 Prints wall seconds, simulated seconds per wall second and the ratio against ``plain``.
 """
@@ -77,10 +79,13 @@ def main() -> None:
                 stop.set()
                 t.join()
 
-        results: dict[str, list[float]] = {"plain": [], "live, nobody watching": [], "live, one page open": []}
+        stepwise = lambda: simulate_program(prog, runner=session.sim_runner(speed=1e9))  # noqa: E731
+        runs = (("plain", plain), ("live, nobody watching", live), ("live, one page open", watched),
+                ("live, paced mode unpaced", stepwise))
+        results: dict[str, list[float]] = {name: [] for name, _ in runs}
         sim_s = 0.0
         for _ in range(args.repeat):
-            for name, fn in (("plain", plain), ("live, nobody watching", live), ("live, one page open", watched)):
+            for name, fn in runs:
                 wall, res = best_of(fn, 1)
                 assert res.report.passed, res.report
                 results[name].append(wall)

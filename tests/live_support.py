@@ -31,10 +31,10 @@ def need_browser() -> None:
 
 
 class LiveRun:
-    """``zmc-gait hil sim PROGRAM --live 0 ...`` in a subprocess; ``url`` once it listens."""
+    """``zmc-gait ARGS...`` (with ``--live``) in a subprocess; ``url`` once it listens."""
 
     def __init__(self, *args: str | Path, cwd: Path | None = None) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-c", "import cli; cli.entry()", "hil", "sim", *map(str, args)],
+        self.proc = subprocess.Popen([sys.executable, "-c", "import cli; cli.entry()", *map(str, args)],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd)
         self.lines: queue.Queue[str] = queue.Queue()
         self.stderr: list[str] = []

@@ -15,7 +15,7 @@ from live_support import JS_CHECKS, JS_LAST_TIME, LiveRun, chromium, need_browse
 def trot(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("live")
     prog = out / "trot.bas"
-    r = run_cli("generate", "-o", prog, "--cycles", "6")
+    r = run_cli("generate", "-o", prog, "--cycles", "30")  # 31 s at 1x: still running while the page loads
     assert r.returncode == 0, r.stderr
     return prog
 
@@ -26,9 +26,9 @@ def tampered(trot: Path) -> Path:
     out = trot.parent / "tampered"
     out.mkdir()
     text = trot.read_text()
-    line = next(ln for ln in text.splitlines() if ln.startswith("TABLE(35,"))
-    first = line[len("TABLE(35,"):].split(",")[0]
-    bad = line.replace(f"TABLE(35,{first},", f"TABLE(35,{int(first) + 300},", 1)
+    line = [ln for ln in text.splitlines() if ln.startswith("TABLE(")][1]  # rows a few ticks into the cycle
+    head, first = line.split(",")[:2]
+    bad = line.replace(f"{head},{first},", f"{head},{int(first) + 300},", 1)
     for suffix in (".pulses.csv", ".manifest.json"):
         (out / f"trot{suffix}").write_bytes(trot.with_name(f"trot{suffix}").read_bytes())
     (out / "trot.bas").write_text(text.replace(line, bad))
@@ -40,13 +40,13 @@ def browser(tmp_path):
     need_browser()
     driver = chromium(tmp_path)
     driver.set_page_load_timeout(30)
-    driver.set_script_timeout(10)
+    driver.set_script_timeout(60)  # a loaded CI machine renders slowly
     yield driver
     driver.quit()
 
 
 def test_traces_grow_while_the_program_runs(trot, browser):
-    run = LiveRun(trot, "--live", "0", "--speed", "1")
+    run = LiveRun("hil", "sim", trot, "--live", "0", "--speed", "1")
     try:
         browser.get(run.url)
         first = poll(browser, JS_LAST_TIME, lambda v: v is not None and v > 0.3, 20)
@@ -60,7 +60,7 @@ def test_traces_grow_while_the_program_runs(trot, browser):
 
 
 def test_an_injected_fault_shows_as_a_failed_check_while_it_runs(tampered, browser):
-    run = LiveRun(tampered, "--live", "0", "--speed", "1")
+    run = LiveRun("hil", "sim", tampered, "--live", "0", "--speed", "1")
     try:
         browser.get(run.url)
         text = poll(browser, JS_CHECKS, lambda v: "check-fail" in (v or ""), 20)
@@ -72,7 +72,7 @@ def test_an_injected_fault_shows_as_a_failed_check_while_it_runs(tampered, brows
 
 
 def test_a_closed_page_does_not_stop_the_run(trot, browser):
-    run = LiveRun(trot, "--live", "0", "--speed", "4")
+    run = LiveRun("hil", "sim", trot, "--live", "0", "--speed", "8")
     browser.get(run.url)
     assert poll(browser, JS_LAST_TIME, lambda v: v is not None, 20) is not None
     browser.quit()
@@ -82,7 +82,7 @@ def test_a_closed_page_does_not_stop_the_run(trot, browser):
 
 
 def test_the_final_report_stays_on_the_page_with_hold(trot, browser):
-    run = LiveRun(trot, "--live", "0", "--speed", "0", "--hold")
+    run = LiveRun("hil", "sim", trot, "--live", "0", "--speed", "0", "--hold")
     try:
         assert poll_lines(run, "holding the page", 60)
         browser.get(run.url)

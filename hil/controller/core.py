@@ -17,6 +17,7 @@ documenting the state it owns; all state is created in :meth:`SimulatedControlle
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from typing import Any
 
 import numpy as np
@@ -169,6 +170,31 @@ class SimulatedController(SchedulerMixin, StreamMixin, PeriodicMixin, MotionMixi
         self.start()
         end = self.tick + int(round(seconds / self.servo_period))
         reason = self._guarded(end, True, stop_when_waiting)
+        return self._finish_run(reason)
+
+    def run_stepwise(self, seconds: float = 10.0, inputs: list[tuple[float, int, int]] | None = None, *,
+                     step_ticks: int = 10, stop_when_waiting: bool = True) -> Generator[int, None, Trace]:
+        """:meth:`run` in steps: a generator that yields the tick after every ``step_ticks`` servo ticks.
+
+        The caller may look at the controller between steps (``dpos``, ``time``) and pace or stop the
+        run; the run itself is the one :meth:`run` makes (same ticks, same trace).  Turn the periodic
+        skip off first (``set_period(None)``): it is proved within one step only.  When the run ends
+        the generator returns the :class:`Trace` (``StopIteration.value``, or ``yield from``).
+        """
+        if step_ticks < 1:
+            raise ValueError("step_ticks must be >= 1")
+        if inputs:
+            self.schedule_inputs(inputs)
+        self.start()
+        end = self.tick + int(round(seconds / self.servo_period))
+        while True:
+            reason = self._guarded(min(end, self.tick + step_ticks), True, stop_when_waiting)
+            if reason != "timeout" or self.tick >= end:
+                break
+            yield self.tick
+        return self._finish_run(reason)
+
+    def _finish_run(self, reason: str) -> Trace:
         tr = self.trace
         tr.stop_reason = reason
         tr.timed_out = reason in ("timeout", "work_limit")

@@ -126,6 +126,9 @@ class SampleProgress:
     sim_seconds: float         #: controller seconds sampled since the run (or release) began
     total_seconds: float       #: controller seconds that will be sampled at most
     worst_pulses: float | None
+    tick: int = -1             #: controller tick of this sample
+    dpos: tuple[float, ...] = ()  #: DPOS of every axis at that tick (the ``?*DPOS`` answer)
+    replayed: tuple[float, ...] | None = None  #: the live local replay's DPOS at that tick (None: none)
 
 
 SampleFn = Callable[[SampleProgress], None]
@@ -161,6 +164,7 @@ class _LiveCompare:
         from hil.controller import controller_for
 
         self.worst: float | None = None
+        self.last: tuple[float, ...] | None = None  # the replay's DPOS at the last compared tick
         self.ref: Any = None
         try:
             ref = controller_for(robot, servo_period=period)
@@ -180,7 +184,8 @@ class _LiveCompare:
         try:
             _advance_to(self.ref, tick)
             n = min(len(pos), self.ref.axes)
-            err = max((abs(pos[a] - self.ref.dpos(a)) for a in range(n)), default=0.0)
+            self.last = tuple(self.ref.dpos(a) for a in range(n))
+            err = max((abs(pos[a] - self.last[a]) for a in range(n)), default=0.0)
         except Exception:  # noqa: BLE001 - display only
             self.ref = None
             return self.worst
@@ -277,7 +282,8 @@ def _sample_loop(link: LinkClient, run: _Run, t0: float, first_tick: int, limit_
         tick = _take(run, link, t0)
         if on_sample is not None:
             worst = live.add(tick, run.rows[-1]) if live is not None else None
-            on_sample(SampleProgress(len(run.ticks), max(0, tick - first_tick) * period, total, worst))
+            on_sample(SampleProgress(len(run.ticks), max(0, tick - first_tick) * period, total, worst,
+                                     tick, tuple(run.rows[-1]), live.last if live is not None else None))
         if tick >= limit_tick:
             return
         if len(run.ticks) % 20 == 0 and not link.hello().running:

@@ -381,14 +381,18 @@ def _end_of_run(source: DposSource, matcher: Matcher, got: _Samples, t0: float, 
 
 
 def _sample(source: DposSource, matcher: Matcher, wall_limit: float, poll_interval: float, idle_sleep: float,
-            progress: Callable[[int, int], None] | None) -> _Samples:
-    """Sample until the run is over (:func:`_end_of_run`) or ``wall_limit``; closes the source."""
+            progress: Callable[[int, int], None] | None,
+            on_sample: Callable[[int, list[float]], None] | None = None) -> _Samples:
+    """Sample until the run is over (:func:`_end_of_run`) or ``wall_limit``; closes the source.
+    ``on_sample(matched_tick, row)`` after every sample (-1: not matched)."""
     got = _Samples()
     t0 = time.monotonic()
     fixed_res = float(getattr(source, "resolution", 0.0))
     try:
         while True:
             now = got.take(source, matcher, t0, fixed_res)
+            if on_sample:
+                on_sample(matcher.ticks[-1] if matcher.ticks else -1, got.rows[-1])
             if progress:
                 progress(min(matcher.pos, matcher.end), max(matcher.end, 1))
             why = _end_of_run(source, matcher, got, t0, fixed_res)
@@ -469,7 +473,8 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
           flag_reg: int | None, seconds: float, tolerance: float = 0.0, release: bool = False,
           wall_limit: float | None = None, poll_interval: float = 0.0, filename: str = "<program>",
           idle_sleep: float = IDLE_SLEEP_S, axes: list[int] | None = None,
-          progress: Callable[[int, int], None] | None = None) -> WatchReport:
+          progress: Callable[[int, int], None] | None = None,
+          on_sample: Callable[[int, list[float], Any], None] | None = None) -> WatchReport:
     """Sample ``source`` during the run and validate (see module doc).
 
     ``release``: set the start flag first (the Modbus route; ``upload --run`` has done it on the
@@ -480,6 +485,8 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
     which every sample must hold (default: the axes that move in the replay).
     Sampling stops when the program has finished (``source.finished()``), when the matched
     samples have reached the end of the replay's motion, or at ``wall_limit``.
+    ``on_sample(tick, row, replayed)``: after every sample, its matched replay tick (-1: none), the
+    sampled DPOS and the replay's DPOS at that tick (None when unmatched), for a live view.
     """
     trace, validation = _replay_for(source, text, robot, table, manifest, flag_reg, seconds, filename)
     rp = np.asarray(trace.dpos, dtype=np.float64)
@@ -492,8 +499,12 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
         except BaseException:
             source.close()
             raise
+    emit = None
+    if on_sample is not None:
+        def emit(tick: int, row: list[float]) -> None:
+            on_sample(tick, row, rp[tick] if 0 <= tick < len(rp) else None)
     got = _sample(source, matcher, seconds + 10.0 if wall_limit is None else wall_limit, poll_interval,
-                  idle_sleep, progress)
+                  idle_sleep, progress, emit)
     width = max((len(r) for r in got.rows), default=0)
     d = np.asarray([r + [float("nan")] * (width - len(r)) for r in got.rows], dtype=np.float64)
     w = np.asarray(got.wall, dtype=np.float64)
@@ -537,7 +548,7 @@ def _robot_and_seconds(exp: Any, robot: Any, seconds: float | None) -> tuple[Any
 
 def serial_via_zmotion(program: Any, target: Any, *, lib: Any, robot: Any = None, seconds: float | None = None,
                        tolerance: float = 0.0, rom: bool = False, progress: Any = None,
-                       wall_limit: float | None = None) -> WatchReport:
+                       wall_limit: float | None = None, on_sample: Any = None) -> WatchReport:
     """``hil serial --via zmotion``: upload, verify and release through the vendor library
     (:func:`hil.zmotion.upload.upload_zmotion` with ``run=True``), then sample ``?*DPOS`` on the
     same connection until the program ends, and validate."""
@@ -558,7 +569,7 @@ def serial_via_zmotion(program: Any, target: Any, *, lib: Any, robot: Any = None
         raise
     rep = watch(source, exp.text, robot, table=exp.table, manifest=exp.manifest,
                 flag_reg=exp.flag_reg, seconds=seconds, tolerance=tolerance, wall_limit=wall_limit,
-                filename=str(program), axes=_program_axes(exp))
+                filename=str(program), axes=_program_axes(exp), on_sample=on_sample)
     rep.upload = result
     return rep
 
@@ -566,7 +577,7 @@ def serial_via_zmotion(program: Any, target: Any, *, lib: Any, robot: Any = None
 def serial_via_modbus(program: Any, *, url: str | None = None, host: str | None = None, port: int = 502,
                       baud: int = 38400, unit: int = 1, robot: Any = None, seconds: float | None = None,
                       tolerance: float = 0.0, release: bool = True, wall_limit: float | None = None,
-                      progress: Any = None) -> WatchReport:
+                      progress: Any = None, on_sample: Any = None) -> WatchReport:
     """``hil serial --via modbus``: the program is already on the controller, waiting for its
     start flag (downloaded and verified before, e.g. ``upload --via zmotion`` without ``--run``,
     or ZDevelop). Parse it locally, set the flag over Modbus, sample DPOS at 4x 10000 + 2·axis
@@ -582,7 +593,7 @@ def serial_via_modbus(program: Any, *, url: str | None = None, host: str | None 
     src = ModbusSource(axes, url=url, host=host, port=port, baud=baud, unit=unit)
     return watch(src, exp.text, robot, table=exp.table, manifest=exp.manifest, flag_reg=exp.flag_reg,
                  seconds=seconds, tolerance=tolerance, release=release, wall_limit=wall_limit,
-                 filename=str(program), progress=progress, axes=_program_axes(exp))
+                 filename=str(program), progress=progress, axes=_program_axes(exp), on_sample=on_sample)
 
 
 def summary_line(rep: WatchReport) -> str:

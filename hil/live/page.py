@@ -17,6 +17,8 @@ __all__ = ["FRAME_MS", "build_document"]
 
 #: Milliseconds between frames (10 frames a second).
 FRAME_MS = 100
+#: Frames between refreshes of the status line (simulated time) when nothing else changed.
+STATUS_EVERY = 3
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
            "#bcbd22", "#17becf")
 
@@ -80,7 +82,7 @@ class _Page:
         for i in range(n):
             cols.update({f"a{i}": [], f"p{i}": [], f"e{i}": []})
         self.src = ColumnDataSource(cols, name="positions")
-        self.pos = figure(title="axis position: replayed (solid) and planned (dashed), pulses", height=320,
+        self.pos = figure(title="axis position: replayed (line) over planned (wide pale band), pulses", height=320,
                           sizing_mode="stretch_width", x_axis_label="simulated time, s", y_axis_label="pulses",
                           output_backend="canvas")
         self.pos.x_range.follow, self.pos.x_range.follow_interval = "end", window_s
@@ -89,8 +91,8 @@ class _Page:
         self.lines: list[list[Any]] = []
         for i, label in enumerate(plan.labels):
             c = _color(i)
+            p = self.pos.line("t", f"p{i}", source=self.src, color=c, line_width=6, line_alpha=0.25)
             a = self.pos.line("t", f"a{i}", source=self.src, color=c, legend_label=label)
-            p = self.pos.line("t", f"p{i}", source=self.src, color=c, line_dash="dashed")
             e = self.err.line("t", f"e{i}", source=self.src, color=c)
             self.lines.append([a, p, e])
         self.pos.legend.click_policy = "hide"
@@ -114,7 +116,7 @@ class _Page:
         self.pause.on_change("active", self._on_pause)
         save = Button(label="Save window (CSV + PNG)", name="save")
         save.js_on_click(CustomJS(args={"pos": self.pos, "pick": self.pick}, code=_SAVE_JS))
-        self.status = Div(text="", name="status")
+        self.status = Div(text="", name="status", height=24, sizing_mode="stretch_width")
         self.checks = Div(text="", name="checks")
         head = Div(text=f"<h3 style='margin:4px 0'>zmc-gait live · {html.escape(plan.source)}</h3>")
         side = column(self.pause, save, Div(text="<b>axes</b>"), self.pick, width=220)
@@ -123,6 +125,7 @@ class _Page:
                             row(self.feet_fig, self.checks), sizing_mode="stretch_width"))
         doc.title = "zmc-gait live"
         self.dropped = 0
+        self.frames = 0
         self.frame()
         doc.add_periodic_callback(self.frame, FRAME_MS)
 
@@ -158,8 +161,9 @@ class _Page:
                     self.feet_src[name].stream({"x": x.tolist(), "y": y.tolist()}, rollover=self.window)
             self.seq = snap.seq
         st = snap.status
-        if st["version"] != self.version or not self.pause.active:
-            self.status.text = status_html(st, self.dropped)
+        self.frames += 1
+        if st["version"] != self.version or (not self.pause.active and self.frames % STATUS_EVERY == 0):
+            self.status.text = status_html(st, self.dropped)  # a Div change re-lays the page: not every frame
         if st["version"] != self.version:
             self.version = st["version"]
             shown = st["final"] if st["final"] is not None else st["checks"]

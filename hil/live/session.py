@@ -61,11 +61,14 @@ class LiveSession:
         return self._feed
 
     def finish(self, report: Any) -> None:
-        """Show the final report (a :class:`hil.validate.Report`)."""
+        """Show the final report (a :class:`hil.validate.Report`, or a ``hil serial`` report)."""
         if self._feed is None:
             return
-        checks = [LiveCheck(c.name, "pass" if c.passed else "fail", c.detail,
-                            None if c.tick is None else int(c.tick)) for c in report.checks]
+        checks = []
+        for c in report.checks:
+            tick = getattr(c, "tick", None)  # the link's checks carry no tick
+            checks.append(LiveCheck(c.name, "pass" if c.passed else "fail", c.detail,
+                                    None if tick is None else int(tick)))
         failed = sum(not c.passed for c in report.checks)
         verdict = "PASS" if report.passed else "FAIL"
         self._feed.finish(checks, f"{verdict}: {len(checks)} checks, {len(checks) - failed} passed, {failed} failed")
@@ -75,7 +78,12 @@ class LiveSession:
 
     # --------------------------------------------------------------------------- the simulator
     def sim_runner(self, speed: float = 1.0, step_ticks: int = 10, source: str = "hil sim") -> Any:
-        """A runner for :func:`hil.sim.simulate_program`: paced at ``speed`` × real time, feeding the view."""
+        """A runner for :func:`hil.sim.simulate_program`: paced at ``speed`` × real time, feeding the view.
+
+        A sample is taken every ``step_ticks`` ticks, and the run simulates every tick (no periodic
+        skip).  At ``speed`` 0 (as fast as it can) the run is the plain one and the view gets its
+        samples from the trace when it ends (:func:`_run_at_once`).
+        """
         if not (speed >= 0 and np.isfinite(speed)):
             raise ValueError("speed must be a finite number >= 0")
 
@@ -83,8 +91,11 @@ class LiveSession:
             plan, decoder = plan_for(ctx.robot, ctx.table, controller.axes, source, step_ticks)
             feed = self.attach(plan)
             tracker = TableTracker(ctx.table, ctx.cycles, plan.labels) if ctx.table is not None else None
-            units = np.ones(len(plan.axes))
+            sampler = _Sampler(feed, tracker, decoder, controller, plan.axes)
             feed.set_status(state="running")
+            if speed == 0:
+                return _run_at_once(controller, seconds, inputs, sampler, feed, tracker, step_ticks)
+            controller.set_period(None)  # every tick simulated: the periodic skip never spans a live run's steps
             wall0, tick0, sp = time.monotonic(), controller.tick, controller.servo_period
             steps = controller.run_stepwise(seconds, inputs, step_ticks=step_ticks)
             while True:
@@ -93,27 +104,80 @@ class LiveSession:
                 except StopIteration as end:
                     trace = end.value
                     break
-                units = np.array([controller.param("UNITS", a) for a in plan.axes])
-                _sample(feed, tracker, decoder, controller, plan.axes, units, tick)
-                if speed > 0:
-                    lag = wall0 + (tick - tick0) * sp / speed - time.monotonic()
-                    if lag > 0:
-                        time.sleep(lag)
-            _sample(feed, tracker, decoder, controller, plan.axes, units, controller.tick)
-            if tracker is not None:
-                feed.set_check(tracker.finish())
-            feed.set_status(state=f"run ended ({trace.stop_reason}); validating")
-            return trace
+                sampler.take(tick)
+                lag = wall0 + (tick - tick0) * sp / speed - time.monotonic()
+                if lag > 0:
+                    time.sleep(lag)
+            sampler.take(controller.tick)
+            return _ended(trace, sampler, feed, tracker)
 
         return run
 
 
-def _sample(feed: LiveFeed, tracker: TableTracker | None, decoder: FootDecoder, controller: Any,
-            axes: tuple[int, ...], units: np.ndarray, tick: int) -> None:
-    pos = np.array([[controller.dpos(a) for a in axes]]) * units
-    ticks = np.array([tick], dtype=np.int64)
-    planned = None
+#: Samples are handed to the feed (and checked) at least this often (s of wall time).
+FLUSH_S = 0.05
+
+
+def _run_at_once(controller: Any, seconds: float, inputs: Any, sampler: "_Sampler", feed: LiveFeed,
+                 tracker: TableTracker | None, step_ticks: int) -> Any:
+    """``--speed 0``: the plain run in one go (periodic skip and all), then its trace to the view.
+
+    Nobody can watch a run that takes a fraction of a second; this way the live view costs it nothing.
+    The samples are the trace's stored rows every ``step_ticks`` ticks (a skipped span shows as a gap).
+    """
+    trace = controller.run(seconds=seconds, inputs=inputs)
+    rows = np.arange(0, trace.ticks.size, step_ticks)
+    cols = [list(range(trace.dpos.shape[1])).index(a) for a in sampler.axes]
+    pos = trace.dpos[np.ix_(rows, cols)] * trace.units[cols]
+    sampler.take_many(trace.ticks[rows], pos)
+    return _ended(trace, sampler, feed, tracker)
+
+
+def _ended(trace: Any, sampler: "_Sampler", feed: LiveFeed, tracker: TableTracker | None) -> Any:
+    sampler.flush()
     if tracker is not None:
-        feed.set_check(tracker.observe(ticks, pos))
-        planned = tracker.planned(ticks)
-    feed.push(ticks, pos, planned=planned, feet={k: v for k, v in decoder.feet(pos).items()})
+        feed.set_check(tracker.finish())
+    feed.set_status(state=f"run ended ({trace.stop_reason}); validating")
+    return trace
+
+
+class _Sampler:
+    """Collects DPOS samples between steps and hands them to the feed in batches (numpy per batch)."""
+
+    def __init__(self, feed: LiveFeed, tracker: TableTracker | None, decoder: FootDecoder, controller: Any,
+                 axes: tuple[int, ...]) -> None:
+        self.feed, self.tracker, self.decoder, self.controller, self.axes = feed, tracker, decoder, controller, axes
+        self.ticks: list[int] = []
+        self.pos: list[list[float]] = []
+        self.last = time.monotonic()
+
+    def take(self, tick: int) -> None:
+        c = self.controller
+        if self.ticks and self.ticks[-1] == tick:
+            return
+        self.ticks.append(tick)
+        self.pos.append([c.dpos(a) for a in self.axes])
+        if time.monotonic() - self.last >= FLUSH_S:
+            self.flush()
+
+    def take_many(self, ticks: np.ndarray, pos: np.ndarray) -> None:
+        """Hand a block of samples (pulses) to the feed at once."""
+        self.flush()
+        self._hand(np.asarray(ticks, dtype=np.int64), np.asarray(pos, dtype=np.float64))
+
+    def flush(self) -> None:
+        self.last = time.monotonic()
+        if not self.ticks:
+            return
+        units = np.array([self.controller.param("UNITS", a) for a in self.axes])
+        ticks = np.array(self.ticks, dtype=np.int64)
+        pos = np.array(self.pos) * units
+        self.ticks, self.pos = [], []
+        self._hand(ticks, pos)
+
+    def _hand(self, ticks: np.ndarray, pos: np.ndarray) -> None:
+        planned = None
+        if self.tracker is not None:
+            self.feed.set_check(self.tracker.observe(ticks, pos))
+            planned = self.tracker.planned(ticks)
+        self.feed.push(ticks, pos, planned=planned, feet=self.decoder.feet(pos))

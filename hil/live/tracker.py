@@ -77,17 +77,28 @@ class TableTracker:
             return out
         cyc = self.table.cycle_ticks
         u = np.where(rel[inside] == 0, 0, (rel[inside] - 1) % cyc + 1)  # tick cycle_ticks is the closing row
-        tt = self.table.ticks.astype(np.float64)
-        out[inside] = np.column_stack([np.interp(u, tt, self._pos[:, c]) for c in range(self._pos.shape[1])])
+        out[inside] = self._at_offsets(u)
         return out
+
+    def _at_offsets(self, u: np.ndarray) -> np.ndarray:
+        """The table at ticks ``u`` (0..cycle_ticks) from its start, linear between rows (rows are evenly
+        ``dt_ticks`` apart), one row per offset."""
+        dt = self.table.dt_ticks
+        i = np.minimum(u // dt, self._pos.shape[0] - 2)
+        f = ((u - i * dt) / dt)[:, None]
+        return self._pos[i] * (1 - f) + self._pos[i + 1] * f
 
     # --------------------------------------------------------------------------- check
     def observe(self, ticks: np.ndarray, pos: np.ndarray) -> LiveCheck:
         """Take new samples (``ticks`` (n,), ``pos`` (n, columns) pulses); the check as decided now."""
-        for k, p in zip(np.asarray(ticks, dtype=np.int64).tolist(), np.atleast_2d(pos)):
-            if self._failed is not None:
-                break
-            self._observe_one(int(k), p)
+        ticks = np.asarray(ticks, dtype=np.int64)
+        pos = np.atleast_2d(np.asarray(pos, dtype=np.float64))
+        i = 0
+        while self._found is None and self._failed is None and i < ticks.size:
+            self._observe_one(int(ticks[i]), pos[i])
+            i += 1
+        if self._found is not None and self._failed is None and i < ticks.size:
+            self._compare_block(ticks[i:], pos[i:])
         return self.check()
 
     def check(self) -> LiveCheck:
@@ -117,44 +128,67 @@ class TableTracker:
                 self._pending = self._starts_explaining(tick, p)
                 self._last_tick = tick
                 return
-        if self._found.end is not None and tick > self._found.end:
-            return
         self._compare(tick, p)
 
-    def _matches(self, cand: _Found, tick: int, p: np.ndarray) -> int:
-        exp = self._plan_from(cand, np.array([tick]), np.full((1, p.size), np.nan))[0]
-        return int((np.abs(exp - p) <= TRACK_TOL_PULSES).sum())
+    def _matches(self, starts: np.ndarray, tick: int, p: np.ndarray) -> np.ndarray:
+        """For each start tick, how many axes its plan explains at ``tick`` (starts <= tick)."""
+        if starts.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        cyc = self.table.cycle_ticks
+        rel = tick - starts
+        u = np.where(rel == 0, 0, (rel - 1) % cyc + 1)
+        ok = np.abs(self._at_offsets(u) - p[None, :]) <= TRACK_TOL_PULSES
+        if self.cycles:  # past the played cycles a start explains nothing
+            ok &= (rel <= self.cycles * cyc)[:, None]
+        return ok.sum(axis=1)
 
     def _starts_explaining(self, tick: int, p: np.ndarray) -> list[_Found]:
         """Start ticks since the previous sample whose plan explains at least half the axes at ``tick``."""
         lo = tick if self._last_tick is None else self._last_tick
-        need = (p.size + 1) // 2
-        scored = [(self._matches(c, tick, p), c) for c in map(self._candidate, range(lo, tick + 1))]
-        return [c for m, c in sorted(scored, key=lambda mc: (-mc[0], -mc[1].t0)) if m >= need]
+        starts = np.arange(lo, tick + 1, dtype=np.int64)
+        m = self._matches(starts, tick, p)
+        keep = np.flatnonzero(m >= (p.size + 1) // 2)
+        order = sorted(keep.tolist(), key=lambda j: (-int(m[j]), -int(starts[j])))
+        return [self._candidate(int(starts[j])) for j in order]
 
     def _confirm(self, tick: int, p: np.ndarray) -> _Found | None:
         """The pending start that explains at least half the axes again at this later sample."""
-        need = (p.size + 1) // 2
-        best = max(((self._matches(c, tick, p), c.t0, c) for c in self._pending if c.t0 < tick),
-                   default=None, key=lambda mtc: mtc[:2])
-        return best[2] if best is not None and best[0] >= need else None
+        cands = [c for c in self._pending if c.t0 < tick]
+        if not cands:
+            return None
+        m = self._matches(np.array([c.t0 for c in cands], dtype=np.int64), tick, p)
+        j = max(range(len(cands)), key=lambda k: (int(m[k]), cands[k].t0))
+        return cands[j] if m[j] >= (p.size + 1) // 2 else None
 
     def _candidate(self, t0: int) -> _Found:
         return _Found(t0, t0 + self.cycles * self.table.cycle_ticks if self.cycles else None)
 
     def _compare(self, tick: int, p: np.ndarray) -> None:
-        assert self._found is not None
-        exp = self._plan_from(self._found, np.array([tick]), np.full((1, p.size), np.nan))[0]
-        err = np.abs(p - exp)
-        self._compared += 1
-        self._worst = max(self._worst, float(np.max(err)))
-        bad = np.flatnonzero(err > TRACK_TOL_PULSES)
-        if bad.size:
-            c = int(bad[0])
+        self._compare_block(np.array([tick]), p[None, :])
+
+    def _compare_block(self, ticks: np.ndarray, pos: np.ndarray) -> None:
+        """Compare samples with the plan up to the end of the played cycles; the first one off fails."""
+        found = self._found
+        assert found is not None
+        if found.end is not None:
+            keep = ticks <= found.end
+            ticks, pos = ticks[keep], pos[keep]
+        if ticks.size == 0:
+            return
+        exp = self._plan_from(found, ticks, np.full(pos.shape, np.nan))
+        err = np.abs(pos - exp)
+        off = err > TRACK_TOL_PULSES
+        rows = np.flatnonzero(off.any(axis=1))
+        upto = ticks.size if rows.size == 0 else int(rows[0]) + 1
+        self._compared += upto
+        self._worst = max(self._worst, float(err[:upto].max()))
+        if rows.size:
+            r = int(rows[0])
+            c = int(np.flatnonzero(off[r])[0])
             self._failed = LiveCheck(
                 NAME, "fail",
-                f"{self.labels[c]} at tick {tick}: expected {exp[c]:.6g}, actual {p[c]:.6g} pulses "
-                f"(table started at tick {self._found.t0})", tick)
+                f"{self.labels[c]} at tick {int(ticks[r])}: expected {exp[r, c]:.6g}, actual {pos[r, c]:.6g} "
+                f"pulses (table started at tick {found.t0})", int(ticks[r]))
 
 
 class FootDecoder:
