@@ -267,3 +267,16 @@ def test_pause_and_stop_are_acknowledged(session):
 
 def test_running_a_file_the_controller_does_not_have_is_refused(session):
     assert reply_fields(session.feed(vendor(0x67, 3, b"nothing.zar"), 0.0))[2] == ze.ERR_NO_PROGRAM
+
+
+def test_long_program_output_is_read_in_parts_until_the_no_more_flag(session, link, monkeypatch):
+    monkeypatch.setattr(ze, "TEXT_CHUNK", 8)
+    link._msg += b"0123456789abcdef"  # 16 bytes printed: two full parts, then an empty last one
+    flags, text = [], b""
+    for seq in range(1, 10):
+        data = reply_fields(session.feed(vendor(0x14A, seq), 0.0))[3]
+        flags.append(data[0])
+        text += data[1:]
+        if data[0]:
+            break
+    assert (flags, text) == ([0, 0, 1], b"0123456789abcdef")

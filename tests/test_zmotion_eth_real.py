@@ -132,6 +132,7 @@ def driver(lib_path: str, program: str, zar_hex: str) -> dict:
         got = {"calls": _run_library(lib_path, zar_hex)}
         via = ["--via", "zmotion", "--ip", IP, "--zmotion-lib", lib_path]
         got["upload"] = _run_cli(["upload", program, "--run"] + via)
+        got["upload_rom"] = _run_cli(["upload", program, "--rom", "--run"] + via)
         got["serial"] = _run_cli(["hil", "serial", program] + via)
         got["server_alive"] = server.poll() is None
         return got
@@ -261,6 +262,12 @@ def test_192k_hil_serial_fails_no_check_but_the_known_coverage_edge(run_192k):
     failed = [ln.split()[1].rstrip(":") for ln in lines if ln.startswith("FAIL ")]
     assert {"samples_match_replay", "segment_ends", "closure", "foot_path", "completed"} <= set(passed)
     assert failed in ([], ["samples_cover_plan"])
+
+
+def test_192k_upload_to_rom_then_resume_passes_all_seven_steps(run_192k):
+    up = run_192k["upload_rom"]
+    assert up["rc"] == 0, up["stderr"]
+    assert "to ROM" in up["stdout"] and "released, running" in up["stdout"]
 
 
 @pytest.mark.xfail(strict=True, reason="hil/link/watch.py (issue 16's): the last motion step of the trot "

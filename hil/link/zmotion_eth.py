@@ -192,6 +192,7 @@ class EthSession:
             return b""
         payload = msg[6:length]
         if cmd == CMD_HEARTBEAT:
+            self.service.count("heartbeats")
             return b""  # sent every 5 s; no reply expected
         key = (cmd, seq, payload)
         cached = self.replies.get(key)
@@ -291,12 +292,9 @@ def _direct(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, b
 
 
 def _read_message(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
-    srv = s.service.server
-    with srv.lock:
-        part = srv.read_messages(TEXT_CHUNK)
-        srv._collect_messages()
-        more = bool(srv._msg)
-    return 0, bytes([0 if more else 1]) + part
+    # flag 0 = "ask again": sent whenever this part is full (the next one may then be empty)
+    part = s.service.server.read_messages(TEXT_CHUNK)
+    return 0, bytes([0 if len(part) == TEXT_CHUNK else 1]) + part
 
 
 def _download(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
@@ -380,7 +378,7 @@ class ZmotionEthService:
         self.server = server if server is not None else LinkServer()
         self.modbus_slave = ModbusTcpSlave(self.server.context)
         self.stored: "OrderedDict[str, Zar]" = OrderedDict()
-        self.stats: dict[str, int] = {"sessions": 0, "retries": 0, "unknown_message": 0,
+        self.stats: dict[str, int] = {"sessions": 0, "heartbeats": 0, "retries": 0, "unknown_message": 0,
                                       "unknown_function": 0, "downloads": 0, "refused": 0}
 
     def session(self, transport: str = "tcp", now: float = 0.0) -> EthSession:
