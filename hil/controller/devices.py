@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Callable
 from codegen.modbus_map import float_registers, registers_float
 from hil.zbasic import names as N
 from hil.zbasic.runtime_math import BasicRuntimeError, format_number
+from hil.zbasic.runtime_text import text_bytes as _text_bytes  # an array's text, a bytes literal
 
 from .bus import BUS_ATYPES, EthercatBus
 from .planner import _LINREL, _MOP, MAX_POS
@@ -50,21 +51,6 @@ def _strcomp(a: Any, b: Any) -> float:
     """STRCOMP: strcmp's sign (assumed): 0 equal, -1 / 1 before / after."""
     x, y = _text_bytes(a), _text_bytes(b)
     return float((x > y) - (x < y))
-
-
-def _text_bytes(v: Any) -> bytes:
-    """The text held in an array (character codes up to the first 0; each code 0..255) or a bytes literal."""
-    if isinstance(v, bytes):
-        return v
-    out = bytearray()
-    for x in v:
-        c = int(x)
-        if c == 0:
-            break
-        if not 0 < c <= 255:
-            raise BasicRuntimeError(f"a text array holds {c}, not a character code 1..255")
-        out.append(c)
-    return bytes(out)
 
 
 class VirtualPort:

@@ -104,18 +104,19 @@ class ReadbackMixin:
         return seg, i, now, before
 
     def _mspeed(self, a: int) -> float:
-        m = self._tick_motion(a)
-        if m is None:
-            return 0.0
-        _, i, now, before = m
-        return (now[i] - before[i]) / self.servo_period
+        return self._speed(a, vector=False)
 
     def _vp_speed(self, a: int) -> float:
+        return self._speed(a, vector=True)
+
+    def _speed(self, a: int, vector: bool) -> float:
+        """Speed of axis ``a`` over the last servo tick, units/s; with ``vector``, the base axis of a
+        group reads the speed along the move's vector."""
         m = self._tick_motion(a)
         if m is None:
             return 0.0
         seg, i, now, before = m
-        if i == 0 and len(seg.axes) > 1:
+        if vector and i == 0 and len(seg.axes) > 1:
             return math.dist(now, before) / self.servo_period
         return (now[i] - before[i]) / self.servo_period
 

@@ -76,10 +76,12 @@ class ScopeMixin:
             raise BasicRuntimeError(f"SCOPE({format_number(on)}, ...): the first argument is ON or OFF")
         if len(vals) < 6:
             raise BasicRuntimeError("SCOPE(ON, interval, first, last, channel): the settings are needed "
-                                    "(what SCOPE(ON) alone reuses is not documented)")
+                                    "(what SCOPE(ON) alone reuses is not documented: manual V2.7 has no SCOPE "
+                                    "entry, TRIGGER p.175)")
         if len(vals) > 6:
             raise BasicRuntimeError(f"SCOPE with {(len(vals) - 4) // 2} channels: how the controller lays several "
-                                    "channels out in TABLE is not documented; capture one channel per SCOPE")
+                                    "channels out in TABLE is not documented (manual V2.7 has no SCOPE entry, "
+                                    "TRIGGER p.175); capture one channel per SCOPE")
         interval, first, last = vals[1], vals[2], vals[3]
         if not (interval >= 1 and float(interval).is_integer()):
             raise BasicRuntimeError(f"SCOPE interval {format_number(interval)}: a whole number of servo periods >= 1")
