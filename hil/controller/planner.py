@@ -388,7 +388,7 @@ class MotionMixin:
         """MOVE_PAUSE(mode) on ``q``: 0 now (the rest of the current move waits at the front of the
         buffer), 1 after the current move, 2 after the current move where the next one's mark differs."""
         if mode not in (0, 1, 2):
-            raise BasicRuntimeError(f"MOVE_PAUSE mode {mode} must be 0, 1 or 2")
+            raise BasicRuntimeError(f"MOVE_PAUSE mode {mode} must be 0, 1 or 2 (manual p.53)")
         if q.hold == _PAUSED:
             return
         seg = q.active

@@ -50,7 +50,7 @@ def crc16_modbus(data: bytes, init: int = 0xFFFF) -> int:
 def _bit(bit: float, value: float) -> float:
     n = int(bit)
     if not 0 <= n <= 31:
-        raise BasicRuntimeError(f"bit number {n} out of range 0..31")
+        raise BasicRuntimeError(f"bit number {n} out of range 0..31 (manual p.116)")
     if value != value or abs(value) >= 2.0 ** 63:
         raise BasicRuntimeError(f"READ_BIT of {format_number(value)}: not an integer value")
     return float((int(value) & 0xFFFFFFFF) >> n & 1)
@@ -74,7 +74,7 @@ class SignalsMixin:
     def _timer_no(n: float) -> int:
         k = int(n)
         if not 0 <= k < N_TIMERS:
-            raise BasicRuntimeError(f"timer {k} out of range 0..{N_TIMERS - 1}")
+            raise BasicRuntimeError(f"timer {k} out of range 0..{N_TIMERS - 1} (manual p.186: 3 timers)")
         return k
 
     def _timer_start(self, n: float, ms: float) -> None:
@@ -134,7 +134,7 @@ class SignalsMixin:
         if not (0 <= i and 0 <= n and i + n <= len(data)):
             raise BasicRuntimeError(f"CRC16 of {n} bytes from {i}: outside the {len(data)} elements")
         if int(poly) == CRC_CCITT:
-            raise BasicRuntimeError("CRC16 with polynomial $1021 (CCITT): the manual shows no result for it "
+            raise BasicRuntimeError("CRC16 with polynomial $1021 (CCITT): manual p.114 shows no result for it "
                                     "(bit and byte order), not modelled; $A001 (Modbus) is")
         if int(poly) != CRC_MODBUS:
             raise BasicRuntimeError(f"CRC16 polynomial {int(poly)}: the manual allows only $A001 and $1021")
