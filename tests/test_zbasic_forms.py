@@ -257,3 +257,40 @@ def test_a_start_up_in_the_ac30x_idiom_reports_its_error_code_in_text(tmp_path):
     load_into(c, load_project([tmp_path / "AC.zpj"]))
     c.run(1.0)
     assert c.console == ["INIT ErrorCode: 100", "SysState: 3"]
+
+
+# --- ON cond GOTO / GOSUB [p.95, p.107] --------------------------------------------------------------
+
+def test_on_condition_gosub_calls_the_label_when_true():
+    """Manual p.95: a=100 / on a>10 gosub label1 -- when a > 10, call label1."""
+    assert run('a = 100\nON a > 10 GOSUB label1\n?"back"\nEND\nlabel1:\n?"label1"\nRETURN\n') == ["label1", "back"]
+
+
+def test_on_condition_gosub_skips_when_false():
+    assert run('a = 1\nON a > 10 GOSUB label1\n?"back"\nEND\nlabel1:\n?"label1"\nRETURN\n') == ["back"]
+
+
+def test_on_input_goto_jumps_when_the_input_is_on():
+    """Manual p.107: ON IN(0)=ON GOTO label1."""
+    c = SimulatedController()
+    c.load('ON IN(0) = ON GOTO label1\n?"off"\nEND\nlabel1:\n?"on"\n', "p.bas")
+    c.run(0.1, inputs=[(0.0, 0, 1)])
+    assert c.console == ["on"]
+
+
+def test_on_condition_gosub_may_call_a_sub():
+    assert run('ON 1 GOSUB s\nEND\nSUB s()\n  ?"sub"\nENDSUB\n') == ["sub"]
+
+
+def test_on_with_a_label_that_does_not_exist_is_refused_with_its_location():
+    e = error_of("x = 1\nON x = 1 GOTO nowhere\n")
+    assert e.line == 2 and "label NOWHERE not found" in e.message
+
+
+def test_another_command_before_goto_is_a_syntax_error():
+    e = error_of("DELAY 1 GOTO lab\nlab:\n")
+    assert e.line == 1 and "syntax error" in e.message
+
+
+def test_on_still_reads_as_the_constant_one():
+    assert run("OP(3, ON)\n?OP(3), ON\n") == ["1\t1"]

@@ -1058,6 +1058,21 @@ class _Compiler:
         idx = self.emit(st, "gosub", None)
         self.gotos.append((self.unit, idx, name_tok))
 
+    def st_on_jump(self, st: Tree) -> None:
+        """``ON cond GOTO label`` / ``ON cond GOSUB label``: the jump or call when ``cond`` is true (manual
+        p.95, p.107: ``ON IN(0)=ON GOTO label1``); the classic list form ``ON n GOTO a, b`` is not ZBasic's."""
+        on, cond_node, kw, target = st.children
+        if str(on).upper() != "ON":
+            raise self.err(on, f"syntax error: unexpected {str(kw).upper()} after {str(on).upper()} ... "
+                               f"(ON condition {str(kw).upper()} label)")
+        j = self.emit(st, "jf", self.expr(cond_node), None)
+        if str(kw).upper() == "GOSUB" and str(target).upper() in self.subs_decl:
+            self.command(st, st, target, [], None, None)
+        else:
+            idx = self.emit(st, "jmp" if str(kw).upper() == "GOTO" else "gosub", None)
+            self.gotos.append((self.unit, idx, target))
+        self.patch(j, self.here())
+
     def st_end_(self, st: Tree) -> None:
         self.emit(st, "end")
 

@@ -43,7 +43,7 @@ _seq: _COLON+
 _stmt: _simple | if_start | elseif | else_ | endif | while_ | wend | for_ | next_
      | repeat | until | sub_start | end_sub
 
-_simple: assign | get_assign | call | bare_call | print | print_star | goto | gosub | return_ | end_ | halt
+_simple: assign | get_assign | call | bare_call | on_jump | print | print_star | goto | gosub | return_ | end_ | halt
        | wait_idle | wait_until | runtask | stoptask | decl | const_decl | exit_sub | exit_loop
 
 if_line: IF expr THEN body [ELSE body]
@@ -74,6 +74,7 @@ pchan: HASH expr [COMMA | SEMI]
 print_star: (PRINT | QMARK) STAR NAME
 pitem: expr
 goto: GOTO NAME
+on_jump: BARECMD expr (GOTO | GOSUB) NAME
 gosub: (GOSUB | CALL) NAME (LPAR [expr ("," expr)*] ")")?
 return_: RETURN [expr]
 end_: END
