@@ -353,6 +353,29 @@ def test_the_upload_checks_nothing_moved_on_every_axis_when_star_dpos_answers_fe
     assert "no-motion check" not in out and len(asked) > 2  # checked through ?DPOS(0) ... DPOS(7)
 
 
+def test_a_program_named_over_25_bytes_is_downloaded_under_the_name_the_controller_shows(fake_lib, tmp_path):
+    bas = support.c1_program(tmp_path, "quadruped-trot-quintic")  # 26 bytes: 20013 if handed over as is
+    with support.serve() as door:
+        code, out, err = upload(door, fake_lib, bas)
+        assert code == 0, err
+        (mode, name, data), = door.downloads
+    assert name == "quadruped-trot-quinti.bas" and data == bas.read_bytes() and mode == "ram"
+    assert "downloaded quadruped-trot-quintic.bas as quadruped-trot-quinti.bas to RAM" in out
+
+
+def test_the_library_stdout_line_does_not_reach_ours(fake_lib, bundles):
+    """A real process (the library's printf goes to file descriptor 1, which an in-process run
+    would not capture): zmc-gait's stdout holds its summary line and nothing else."""
+    with support.serve() as door:
+        r = subprocess.run([sys.executable, "-c", "import cli; cli.entry()", "upload", str(bundles["trot"]), "--via",
+                            "zmotion", "--port", "10", "--zmotion-lib", str(fake_lib)], capture_output=True, text=True,
+                           env={**os.environ, "ZMOTION_FAKE_ADDR": door.address}, timeout=120,
+                           cwd=Path(__file__).resolve().parents[1])
+    assert r.returncode == 0, r.stderr
+    assert "DebugSwitch" not in r.stdout + r.stderr
+    assert r.stdout.startswith("downloaded trot.bas") and len(r.stdout.splitlines()) == 1
+
+
 def test_the_simulator_answers_star_max_and_it_parses_leniently(fake_lib, monkeypatch):
     from codegen.controller_model import ControllerModel
     from hil.zmotion.session import load

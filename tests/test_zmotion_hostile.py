@@ -11,6 +11,9 @@ lines of C compiled here, all with the system C compiler.
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -50,6 +53,13 @@ def failed(r, code: int = 1) -> str:
     return lines[0]
 
 
+def in_a_process(*args: object, env: dict[str, str]) -> subprocess.CompletedProcess:
+    """``zmc-gait ARGS`` as its own process: a library's printf goes to file descriptor 1, which
+    only a real process shows (an in-process run captures Python's sys.stdout alone)."""
+    return subprocess.run([sys.executable, "-c", "import cli; cli.entry()", *map(str, args)], capture_output=True,
+                          text=True, env={**os.environ, **env}, timeout=120, cwd=Path(__file__).resolve().parents[1])
+
+
 def compile_c(tmp_path: Path, source: str) -> Path:
     src = tmp_path / "hostile.c"
     src.write_text(source)
@@ -87,14 +97,15 @@ def test_exit_0_inside_the_download_is_step_3_not_a_success(lib, trot):
 
 
 def test_a_library_that_prints_on_stdout_leaves_ours_clean(lib, trot):
-    r = upload(lib, trot, "--run", env={"ALT_NOISE": 1})
+    r = in_a_process("upload", trot, "--via", "zmotion", "--ip", "127.0.0.1", "--zmotion-lib", lib, "--run",
+                     env={"ALT_NOISE": "1"})
     assert r.returncode == 0, r.stderr
     assert "alt-zmotion:" not in r.stdout + r.stderr
     assert r.stdout.startswith("downloaded trot.bas to RAM") and len(r.stdout.splitlines()) == 1
 
 
 def test_the_doctor_json_stays_json_when_the_library_prints(lib):
-    r = run_entry("zmotion", "doctor", "--zmotion-lib", lib, "--format", "json", env={"ALT_NOISE": "1"})
+    r = in_a_process("zmotion", "doctor", "--zmotion-lib", lib, "--format", "json", env={"ALT_NOISE": "1"})
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)
     assert rep["ok"] and rep["packed"] == "ZMC_MakeOneFileZpj only (the library does not export ZMC_MakeZar2)"

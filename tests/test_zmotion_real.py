@@ -81,7 +81,9 @@ def one_line(err: str) -> str:
 
 # ----------------------------------------------------------------------------- the doctor
 def test_the_doctor_passes_the_working_build_and_says_what_the_controller_will_see(works, trot):
-    r = run_entry("zmotion", "doctor", trot, "--zmotion-lib", works, "--format", "json")
+    r = subprocess.run([sys.executable, "-c", "import cli; cli.entry()", "zmotion", "doctor", str(trot),
+                        "--zmotion-lib", str(works), "--format", "json"], capture_output=True, text=True, timeout=120,
+                       cwd=ROOT)  # a real process: the library's printf would reach its stdout
     assert r.returncode == 0, r.stderr
     rep = json.loads(r.stdout)  # the library's "DebugSwitch to 2!" is not on our stdout
     assert rep["ok"] and rep["library"]["sha256"] == WORKS and rep["library"]["size"] == works.stat().st_size
