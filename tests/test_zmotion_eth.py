@@ -15,7 +15,7 @@ import pytest
 from hil.link import zmotion_eth as ze
 from hil.link.server import LinkServer
 
-from test_zmotion_eth_zar import RAM_RUN_ZAR_WIRE
+from test_zmotion_eth_zar import RAM_RUN_ZAR_WIRE, with_text
 
 #: recorded request PDUs (unit, function, data), identical in both builds unless named
 OPEN_538K = "fe4806006d000000"
@@ -251,13 +251,21 @@ def test_a_download_that_is_not_a_zar_is_refused(session, link):
 
 
 def test_a_program_that_does_not_compile_downloads_and_shows_error_state(session, link):
-    bad = bytearray(RAM_RUN_ZAR_WIRE)
-    bad[0x84:0x89] = bytes((2 - b) & 0xFF for b in b"PRONT")  # PRINT -> PRONT in the masked text
+    bad = with_text(RAM_RUN_ZAR_WIRE, b"PRINT", b"PRONT")
     session.feed(frame(DOWN_RAM_HEADER), 0.0)
     last = vendor(0x66, 2, struct.pack("<HH", 0xFFFF, len(bad)) + bytes(bad))
     assert reply_fields(session.feed(last, 0.0))[2] == 0
     assert link.state() == 100
     assert b"t.bas:1" in link.read_messages(1000)
+
+
+def test_a_download_damaged_on_the_way_is_refused_and_nothing_loads(session, link):
+    damaged = bytearray(RAM_RUN_ZAR_WIRE)
+    damaged[0x90] ^= 0x01
+    session.feed(frame(DOWN_RAM_HEADER), 0.0)
+    last = vendor(0x66, 2, struct.pack("<HH", 0xFFFF, len(damaged)) + bytes(damaged))
+    assert reply_fields(session.feed(last, 0.0))[2] == ze.ERR_DOWNLOAD
+    assert link.committed is None
 
 
 def test_pause_and_stop_are_acknowledged(session):

@@ -11,7 +11,7 @@ import struct
 
 import pytest
 
-from hil.link.zar import MASK_KEY, ZarError, decode_wire, parse_zar, unmask
+from hil.link.zar import MASK_KEY, ZarError, decode_wire, parse_zar, text_checksum, unmask
 
 #: t.bas as written on disk (CR LF line ends)
 T_BAS = b'PRINT "hello"\r\nPRINT "world"\r\nEND\r\n'
@@ -55,6 +55,47 @@ def test_the_packed_text_is_the_source_with_lf_line_ends():
 def test_the_recorded_checksum_is_kept_as_sent():
     (f,) = decode_wire(RAM_RUN_ZAR_WIRE).files
     assert f.checksum == struct.unpack_from("<I", unmask(RAM_RUN_ZAR_WIRE), 0x80)[0]
+
+
+def checksum_by_the_loop(text: bytes) -> int:
+    """The packer's loop as disassembled (192k ZSecure_CalHash32): h = h * 5 + signed byte."""
+    h = 0
+    for b in text:
+        h = (h * 5 + (b - 256 if b > 127 else b)) & 0xFFFFFFFF
+    return h
+
+
+def with_text(wire: bytes, old: bytes, new: bytes) -> bytes:
+    """The recorded archive with ``old`` replaced by ``new`` (same length) in its text and the
+    checksum field set again by the loop above (an edit the checksum agrees with)."""
+    plain = bytearray(unmask(wire))
+    at = plain.index(old, 0x84)
+    plain[at:at + len(old)] = new
+    text = bytes(plain[0x84:]).split(b"\x00", 1)[0]
+    struct.pack_into("<I", plain, 0x80, checksum_by_the_loop(text))
+    return unmask(bytes(plain))
+
+
+def test_the_recorded_checksum_is_the_packers_loop_over_the_text():
+    plain = unmask(RAM_RUN_ZAR_WIRE)
+    assert struct.unpack_from("<I", plain, 0x80)[0] == checksum_by_the_loop(T_BAS.replace(b"\r\n", b"\n"))
+
+
+@pytest.mark.parametrize("text", [b"", b"A", bytes(range(256)) * 40, "中文 PRINT".encode("gb18030")])
+def test_the_vectorised_checksum_equals_the_loop(text):
+    assert text_checksum(text) == checksum_by_the_loop(text)
+
+
+def test_a_text_changed_on_the_way_is_refused_by_its_checksum():
+    plain = bytearray(unmask(RAM_RUN_ZAR_WIRE))
+    plain[0x84] ^= 0x20  # 'P' -> 'p'
+    with pytest.raises(ZarError, match="checksum"):
+        parse_zar(bytes(plain))
+
+
+def test_an_edit_with_its_checksum_set_again_is_accepted():
+    (f,) = decode_wire(with_text(RAM_RUN_ZAR_WIRE, b"hello", b"HELLO")).files
+    assert f.text.startswith(b'PRINT "HELLO"')
 
 
 def test_a_truncated_archive_is_refused_naming_the_size():

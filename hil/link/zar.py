@@ -14,8 +14,8 @@ offset size    field
 0x20   4+4     project tag ``ZPJ\\0`` and version ``1.0\\0``
 0x2C   u32     number of files in the project
 0x60   ...     the files, each: name (26 bytes, NUL padded), type u16 (1 = Basic),
-               size u32 (text + NUL, rounded up to 4), checksum u32 (algorithm
-               unknown, not checked), then ``size`` bytes of text
+               size u32 (text + NUL, rounded up to 4), checksum u32
+               (:func:`text_checksum` of the text), then ``size`` bytes of text
 ====== ======= ===============================================================
 
 The packer strips comments and leading blanks but keeps every line (so line numbers match the
@@ -32,7 +32,10 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-__all__ = ["MAX_FILES", "MAX_ZAR_BYTES", "Zar", "ZarError", "ZarFile", "decode_wire", "parse_zar", "unmask"]
+import numpy as np
+
+__all__ = ["MAX_FILES", "MAX_ZAR_BYTES", "Zar", "ZarError", "ZarFile", "decode_wire", "parse_zar", "text_checksum",
+           "unmask"]
 
 #: The wire mask: ``wire = (MASK_KEY - plain) mod 256``.
 MASK_KEY = 2
@@ -83,6 +86,19 @@ def unmask(wire: bytes) -> bytes:
     return bytes(wire).translate(_UNMASK)
 
 
+def text_checksum(text: bytes) -> int:
+    """The packer's checksum of a file's text: ``h = h * 5 + b`` over the bytes taken as
+    signed chars, modulo 2**32, from h = 0 (vectorised: ``sum(b[i] * 5**(n-1-i))``; numpy's
+    uint64 arithmetic wraps modulo 2**64, a multiple of 2**32)."""
+    if not text:
+        return 0
+    signed = np.frombuffer(text, dtype=np.int8).astype(np.int64).astype(np.uint64)
+    factors = np.full(len(text), 5, dtype=np.uint64)
+    factors[0] = 1
+    powers = np.cumprod(factors)[::-1]  # 5**(n-1), ..., 5, 1 (mod 2**64)
+    return int((signed * powers).sum(dtype=np.uint64)) & 0xFFFFFFFF
+
+
 def _u32(data: bytes, at: int) -> int:
     return struct.unpack_from("<I", data, at)[0]
 
@@ -100,6 +116,9 @@ def _file(plain: bytes, at: int, index: int) -> tuple[ZarFile, int]:
         raise ZarError(f"file {index} ({raw_name!r}): {size} bytes of text run past the end of the archive")
     text = plain[head_end:end].split(b"\x00", 1)[0]
     name = raw_name.decode("gb18030", "replace")
+    if text_checksum(text) != checksum:
+        raise ZarError(f"file {index} ({name}): checksum 0x{text_checksum(text):08x} of its text, "
+                       f"0x{checksum:08x} sent (damaged on the way)")
     return ZarFile(name, kind, text, checksum), end
 
 
