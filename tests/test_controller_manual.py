@@ -433,3 +433,21 @@ def test_scope_channel_may_be_a_read_back():
     """A channel is any axis parameter, also one computed when read (VP_SPEED, p.149)."""
     c, _ = run(STRAIGHT + "SCOPE(ON, 100, 0, 2, VP_SPEED(0))\nMOVE(100)\nDELAY 50\nTRIGGER\nWAIT IDLE\nDELAY 300\n")
     assert c.table[:3].tolist() == [100.0, 100.0, 100.0]
+
+
+def test_in_scan_inside_wait_until_is_refused_at_compile_time():
+    """p.151: every IN_SCAN is a scan; a WAIT UNTIL condition is evaluated again each tick, so a scan
+    there would consume the edges it reports (refused with the location; a loop is the manual's form)."""
+    with pytest.raises(BasicError) as e:
+        run("x = 1\nWAIT UNTIL IN_SCAN(0, 3)\n")
+    assert e.value.line == 2 and "loop" in e.value.message
+
+
+def test_in_scan_in_a_loop_sees_an_edge_once():
+    """p.151 example: WHILE 1 / IF IN_SCAN(0, 23) THEN IF IN_EVENT(0) > 0 ... (one report per edge)."""
+    src = ("n = 0\nWHILE TICKS > -100\n  IF IN_SCAN(0, 23) THEN\n    IF IN_EVENT(0) > 0 THEN n = n + 1\n  ENDIF\nWEND\n"
+           "? n\n")
+    c = SimulatedController(axes=1)
+    c.load(src, "loop.bas")
+    c.run(1, inputs=[(0.010, 0, 1), (0.020, 0, 0), (0.030, 0, 1)])
+    assert c.console == ["2"]

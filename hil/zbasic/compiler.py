@@ -677,6 +677,9 @@ class _Compiler:
             return Expr(f"_fn({name!r}, {', '.join(self.text_arg(a, name) for a in args)})", 1)
         if name == "CRC16" and parens and args:  # controller: CRC16(array|TABLE, index, size[, init[, poly]])
             args = [self.memory_arg(args[0], name)] + args[1:]
+        if name == "IN_SCAN" and self.no_calls:  # controller: each evaluation is a scan [manual p.151]
+            raise self.err(ref, f"IN_SCAN cannot be used inside {self.no_calls} (the condition is evaluated "
+                                f"again at every servo tick and each evaluation is a new scan); scan in a loop")
         if name in N.DEVICE_FUNCTIONS:
             lo, hi = N.DEVICE_FUNCTIONS[name]
             if not parens or not (lo <= len(args) <= hi):
