@@ -294,3 +294,13 @@ def test_another_command_before_goto_is_a_syntax_error():
 
 def test_on_still_reads_as_the_constant_one():
     assert run("OP(3, ON)\n?OP(3), ON\n") == ["1\t1"]
+
+
+@pytest.mark.parametrize("line, col, words", [
+    ("TIME = 11:14:40", 1, "TIME = hh:mm:ss sets the controller's clock (manual p.175)"),
+    ("  DATE=27:2:13", 3, "DATE = dd:mm:yyyy sets the controller's date (manual p.170)"),
+    ("ON x GOTO a, b", 1, "ON ... GOTO/GOSUB takes one label (manual p.95"),
+])
+def test_documented_forms_the_grammar_cannot_read_say_what_they_are(line, col, words):
+    e = error_of(f"x = 1\n{line}\n")
+    assert (e.line, e.col) == (2, col) and e.message.startswith(words)

@@ -299,6 +299,27 @@ def _describe_expected(expected: set[str]) -> str:
     return ", ".join(names)
 
 
+#: documented forms the grammar cannot read, so that their syntax error names what they are instead:
+#: (pattern of the line, message); the column is where the pattern's group 1 starts
+_DOCUMENTED_FORMS: tuple[tuple[re.Pattern[str], str], ...] = (
+    (re.compile(r"(?i)^[ \t]*(TIME)[ \t]*=[ \t]*\d+[ \t]*:"),
+     "TIME = hh:mm:ss sets the controller's clock (manual p.175): not modelled (TIME reads the simulated clock)"),
+    (re.compile(r"(?i)^[ \t]*(DATE)[ \t]*=[ \t]*\d+[ \t]*:"),
+     "DATE = dd:mm:yyyy sets the controller's date (manual p.170): not modelled"),
+    (re.compile(r"(?i)^[ \t]*(ON)[ \t].*\b(?:GOTO|GOSUB)[ \t]+\w+[ \t]*,"),
+     "ON ... GOTO/GOSUB takes one label (manual p.95: ON condition GOSUB label); a list of labels is not ZBasic"),
+)
+
+
+def _documented_form(line: str) -> tuple[int, str] | None:
+    """``(column, message)`` when ``line`` is a documented form the grammar does not read, else None."""
+    for pattern, message in _DOCUMENTED_FORMS:
+        m = pattern.match(line)
+        if m:
+            return m.start(1) + 1, message
+    return None
+
+
 def parse_tree(text: str, filename: str = "<program>") -> Tree:
     """Parse normalized source text into a lark tree; raise :class:`BasicError` on any syntax error."""
     parser = _get_parser()
@@ -314,6 +335,9 @@ def parse_tree(text: str, filename: str = "<program>") -> Tree:
         if tok.type == "$END" or not line or line < 1:
             line = max(1, len(lines) - 1)
             col = len(lines[line - 1]) + 1 if line - 1 < len(lines) else 1
+        known = _documented_form(lines[line - 1] if 0 < line <= len(lines) else "")
+        if known is not None:
+            raise BasicError(filename, line, known[0], known[1]) from None
         msg = f"syntax error: unexpected {_describe_token(tok)}"
         exp = _describe_expected(set(e.expected or ()))
         if exp:
