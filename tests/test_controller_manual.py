@@ -451,3 +451,20 @@ def test_in_scan_in_a_loop_sees_an_edge_once():
     c.load(src, "loop.bas")
     c.run(1, inputs=[(0.010, 0, 1), (0.020, 0, 0), (0.030, 0, 1)])
     assert c.console == ["2"]
+
+
+def test_a_pause_sent_online_while_pt_moves_stream_holds_at_a_segment_end():
+    """p.53-54 from a PC: MOVE_PAUSE(1) sent online during a streamed MOVE_PT run stops the buffer at
+    the end of the current segment (the streaming shortcut must not run past it); MOVE_RESUME then
+    finishes the run at the same end position as a run without the pause."""
+    src = "BASE(0)\n" + "".join(f"MOVE_PT(10, {d})\n" for d in (1, 2, 3, 4, 5, 6)) + "WAIT IDLE\n"
+    c = SimulatedController(axes=1)
+    c.load(src, "pt.bas")
+    c.start()
+    c.advance(0.025)  # inside the third segment (ticks 20..30)
+    c.online("MOVE_PAUSE(1)")
+    c.advance(0.2)
+    held = c.dpos(0)
+    c.online("MOVE_RESUME")
+    c.advance(1.0)
+    assert held == 1 + 2 + 3 and c.dpos(0) == 21 and not c.running
