@@ -47,7 +47,7 @@ from .fileio import MAX_TEXT_BYTES, read_text
 from .gait import Gait, get_gait
 from .pulses import build_pulse_table, check_table
 from .robot import Robot
-from .study_store import ParentWatch, Store, claim_study, die_with_parent, open_store, run_lock
+from .study_store import ParentWatch, Store, claim_study, die_with_parent, open_store, run_lock, start_lock
 from .terrain import Terrain, parse_terrain
 from .trajectory import TrajectoryParams, make
 
@@ -486,7 +486,8 @@ def run_study(
         study = open_study(config, store, name)
         mirrored = workers == 1 and store.kind != "rdb"
         if not mirrored:
-            enqueue_start(study, robot, config)
+            with start_lock(store, name):  # two runs on one server add one start trial
+                enqueue_start(study, robot, config)
         t0 = time.perf_counter()
         remaining = trials - finished(study)
 

@@ -251,10 +251,17 @@ def _open_rdb(url: str, kind: str = "rdb", path: Path | None = None) -> Store:
         raise ParameterError(f"storage {url} holds tables zmc-gait did not make ({', '.join(foreign[:5])}"
                              f"{', ...' if len(foreign) > 5 else ''}): it belongs to something else; give a new "
                              "database or file")
-    try:
-        storage = optuna.storages.RDBStorage(real, engine_kwargs=kwargs)
-    except Exception as exc:  # noqa: BLE001
-        raise ParameterError(f"storage {url}: {_one_line(exc)}") from None
+    for attempt in range(3):
+        try:
+            storage = optuna.storages.RDBStorage(real, engine_kwargs=kwargs)
+            break
+        except sqlalchemy.exc.IntegrityError:  # another run created the tables at the same moment: use them
+            if attempt == 2:
+                raise ParameterError(f"storage {url}: could not create Optuna's tables (another process kept "
+                                     "creating them); run again") from None
+            time.sleep(0.2)
+        except Exception as exc:  # noqa: BLE001
+            raise ParameterError(f"storage {url}: {_one_line(exc)}") from None
     return Store(url, kind, storage, path)
 
 
@@ -325,10 +332,11 @@ def claim_study(study: Any, config_json: str) -> None:
 # ----------------------------------------------------------------------------- one run per journal
 @contextmanager
 def run_lock(store: Store) -> Iterator[None]:
-    """Hold the journal's run lock (an ``flock`` on the journal file itself) for one run; a
-    second run on the same journal is refused at once. Other stores: no lock (an RDB is the
-    place for several independent runs; their trial counts are capped by Optuna)."""
-    if store.kind != "journal" or store.path is None:
+    """Hold the file's run lock (an ``flock`` on the journal or SQLite file itself) for one run; a
+    second run on the same file is refused at once. A database server: no run lock (it is the
+    place for several independent runs; their trial counts are capped by Optuna, their start
+    trial by :func:`start_lock`)."""
+    if store.kind not in ("journal", "sqlite") or store.path is None or not store.path.exists():
         yield
         return
     fd = os.open(store.path, os.O_RDONLY | os.O_CLOEXEC)
@@ -338,11 +346,34 @@ def run_lock(store: Store) -> Iterator[None]:
         except OSError as exc:
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
                 raise
-            raise ParameterError(f"journal {store.path} is in use by another zmc-gait optimize run; wait for it to "
-                                 "end, or run one study with --workers N for parallel trials") from None
+            raise ParameterError(f"{store.kind} {store.path} is in use by another zmc-gait optimize run; wait for it "
+                                 "to end, or run one study with --workers N for parallel trials") from None
         yield
     finally:
         os.close(fd)
+
+
+@contextmanager
+def start_lock(store: Store, study_name: str) -> Iterator[None]:
+    """Serialise "add the start trial if the study has none" between runs on one PostgreSQL server:
+    a session advisory lock keyed by the study name, on a connection of its own (its wait bounded
+    by the statement timeout). Files need none: one run per file (:func:`run_lock`)."""
+    url = str(getattr(store.storage, "url", ""))
+    if store.kind != "rdb" or not url.startswith("postgresql"):
+        yield
+        return
+    import hashlib
+
+    import sqlalchemy
+
+    key = int.from_bytes(hashlib.sha256(f"zmc-gait start {study_name}".encode()).digest()[:8], "big", signed=True)
+    with store.storage.engine.connect() as con:
+        con.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": key})
+        try:
+            yield
+        finally:
+            con.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": key})
+            con.commit()
 
 
 # ----------------------------------------------------------------------------- workers die with the run

@@ -123,3 +123,37 @@ def test_a_postgresql_database_with_another_applications_tables_is_refused(postg
         open_store(shop_url)
     assert sqlalchemy.inspect(shop).get_table_names() == ["orders"]  # nothing added
     shop.dispose()
+
+
+def test_two_runs_starting_together_on_one_server_add_one_start_trial(postgres_url, monkeypatch):
+    """Both runs see an empty study; the window between that check and the enqueue is widened to
+    0.3 s, so without the start lock both would add the start trial."""
+    import threading
+    import time
+
+    import optuna
+
+    slow = optuna.study.Study.enqueue_trial
+
+    def enqueue_slowly(self, *a, **kw):
+        time.sleep(0.3)
+        return slow(self, *a, **kw)
+
+    monkeypatch.setattr(optuna.study.Study, "enqueue_trial", enqueue_slowly)
+    cfg = opt.StudyConfig(seconds=0.5, sampler="random")
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            opt.run_study(default_robot(), cfg, trials=2, storage=postgres_url, study_name="pg-race")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=300)
+    assert not errors, errors
+    study = opt.open_study(cfg, postgres_url, "pg-race")
+    assert sum(1 for t in study.trials if t.user_attrs.get("start")) == 1
