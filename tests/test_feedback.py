@@ -31,19 +31,40 @@ def one_line_error(result) -> str:
 
 def test_sampling_progress_counts_every_sample_and_its_worst_matches_the_verdict(tmp_path):
     bas = write_generated(tmp_path, cycles=1)
-    url, _ep = make_sim(speed=40.0)
+    url, _ep = make_sim(speed=4.0)
     seen = []
     rep = replay_serial(bas, url, seconds=2.0, on_sample=seen.append)
     assert [p.samples for p in seen] == list(range(1, len(seen) + 1))
     assert len(rep.ticks) - len(seen) in (0, 1)  # a last sample after the program ended is not reported
     assert all(b.sim_seconds >= a.sim_seconds for a, b in zip(seen, seen[1:]))
-    assert seen[-1].total_seconds == pytest.approx(2.0)
+    assert seen[-1].total_seconds == pytest.approx(2.0) and len(seen) > 50
     detail = next(c.detail for c in rep.checks if c.name == "samples_match_replay")
     final_worst = float(re.search(r"worst ([0-9.e+-]+)", detail).group(1))
     # the live replay is a second, independent controller advanced sample by sample: one tick
     # off would show as pulses, not as the print resolution
     assert seen[-1].worst_pulses is not None and seen[-1].worst_pulses < 1e-4
     assert f"{seen[-1].worst_pulses:.3g}" == f"{final_worst:.3g}"
+
+
+def test_a_sample_off_by_pulses_shows_in_the_progress_as_in_the_verdict(tmp_path, monkeypatch):
+    bas = write_generated(tmp_path, cycles=1)
+    url, _ep = make_sim(speed=2.0)  # a sample every few ticks
+    real, calls = LinkClient.all_dpos, []
+
+    def off_on_the_50th(self):
+        tick, pos = real(self)
+        calls.append(tick)
+        if len(calls) == 50:
+            pos = list(pos)
+            pos[2] += 3.0  # one sample of RF.hip off by 3 pulses
+        return tick, pos
+
+    monkeypatch.setattr(LinkClient, "all_dpos", off_on_the_50th)
+    seen = []
+    rep = replay_serial(bas, url, seconds=2.0, on_sample=seen.append)
+    check = next(c for c in rep.checks if c.name == "samples_match_replay")
+    assert not check.passed and "1 of" in check.detail and "axis 2" in check.detail
+    assert seen[48].worst_pulses < 1e-4 <= 2.9 < seen[49].worst_pulses == seen[-1].worst_pulses < 3.1
 
 
 def test_ctrl_c_while_sampling_stops_the_new_program_and_says_it_was_committed(tmp_path):
