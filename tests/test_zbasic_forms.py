@@ -6,21 +6,8 @@ from __future__ import annotations
 import pytest
 
 from hil.controller import SimulatedController
-from hil.zbasic import BasicError, compile_source
 from hil.zbasic.parser import join_continued_lines
-
-
-def run(src: str, seconds: float = 1.0, **kw) -> list[str]:
-    c = SimulatedController(**kw)
-    c.load(src, "prog.bas")
-    c.run(seconds)
-    return c.console
-
-
-def error_of(src: str, filename: str = "bad.bas") -> BasicError:
-    with pytest.raises(BasicError) as ei:
-        compile_source(src, filename)
-    return ei.value
+from zbasic_support import error_of, run
 
 
 # --- `_` line continuation [p.88] ------------------------------------------------------------------

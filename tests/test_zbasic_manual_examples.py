@@ -3,18 +3,14 @@ answer the manual prints (extracted by tools/zbasic_examples.py into tests/data)
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
-from pathlib import Path
 
 import pytest
 
 from hil.controller import SimulatedController
+from zbasic_support import ROOT, manual_text, tool
 
-ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data" / "zbasic_manual_examples.json"
-MANUAL_TXT = ROOT.parent / "shared" / "vendor" / "zmotion" / "docs" / "ZBASIC-programming-manual-v2.7.txt"
 EXAMPLES = json.loads(DATA.read_text(encoding="utf-8"))["examples"]
 
 #: examples whose printed answer is a mistake of the manual: (page, program) -> (our answer, why)
@@ -44,14 +40,8 @@ def same_answer(ours: str, manual: str) -> bool:
 
 
 def test_the_data_is_what_the_script_extracts_from_the_manual():
-    if not MANUAL_TXT.is_file():
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(f"vendor manual missing in CI: {MANUAL_TXT}")
-        pytest.skip("vendor manual not present (../shared/vendor/zmotion/docs)")
-    spec = importlib.util.spec_from_file_location("zbasic_examples_tool", ROOT / "tools" / "zbasic_examples.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert mod.extract(MANUAL_TXT.read_text(encoding="utf-8")) == json.loads(DATA.read_text(encoding="utf-8"))
+    extracted = tool("zbasic_examples").extract(manual_text())
+    assert extracted == json.loads(DATA.read_text(encoding="utf-8"))
 
 
 def test_the_corpus_covers_operators_math_and_text_functions():

@@ -2,44 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
-import os
-from pathlib import Path
-
 import pytest
 
-from hil.zbasic import BasicError, compile_source, manual
+from hil.zbasic import compile_source, manual
 from hil.zbasic import names as N
+from zbasic_support import ROOT, error_of, manual_text
+from zbasic_support import tool as load_tool
 
-ROOT = Path(__file__).resolve().parent.parent
-MANUAL_TXT = ROOT.parent / "shared" / "vendor" / "zmotion" / "docs" / "ZBASIC-programming-manual-v2.7.txt"
 DOCS = ROOT / "docs" / "zbasic-subset.md"
 
 
-def manual_text() -> str:
-    """The manual's text extraction; skipped only outside CI when the vendor folder is absent."""
-    if not MANUAL_TXT.is_file():
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(f"vendor manual missing in CI: {MANUAL_TXT}")
-        pytest.skip("vendor manual not present (../shared/vendor/zmotion/docs)")
-    return MANUAL_TXT.read_text(encoding="utf-8")
-
-
-def tool():
-    spec = importlib.util.spec_from_file_location("zbasic_names_tool", ROOT / "tools" / "zbasic_names.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def error_of(src: str, filename: str = "t.bas") -> BasicError:
-    with pytest.raises(BasicError) as ei:
-        compile_source(src, filename)
-    return ei.value
-
-
 def test_committed_table_is_what_the_script_extracts_from_the_manual():
-    t = tool()
+    t = load_tool("zbasic_names")
     assert manual.TABLE_PATH.read_text(encoding="utf-8") == manual.format_table(t.extract(manual_text()))
 
 
@@ -61,13 +35,13 @@ def test_docs_list_every_documented_name_with_its_page():
 ])
 def test_extraction_finds_entries_at_their_printed_page(name, page):
     """Spot checks against the manual read by eye (the page number printed at the page's foot)."""
-    t = tool()
+    t = load_tool("zbasic_names")
     found = {n: p for n, p, _k in t.extract(manual_text())}
     assert found[name] == page
 
 
 def test_a_heading_broken_over_lines_is_joined():
-    t = tool()
+    t = load_tool("zbasic_names")
     text = "x\f\nENDMOVE_\n       BUFFER\n\nType: axi\n        sst  ate\nGrammar\n"
     assert t.extract(text) == [("ENDMOVE_BUFFER", 2, "axis status")]
 

@@ -5,12 +5,7 @@ from __future__ import annotations
 import pytest
 
 from hil.zbasic import BasicError, compile_source
-
-
-def error_of(src: str, filename: str = "bad.bas") -> BasicError:
-    with pytest.raises(BasicError) as ei:
-        compile_source(src, filename)
-    return ei.value
+from zbasic_support import error_of
 
 
 # --- accepted syntax --------------------------------------------------------------------------
