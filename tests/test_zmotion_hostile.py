@@ -77,6 +77,26 @@ def test_a_constructor_that_blocks_fails_the_load_within_its_bound(lib, trot, mo
     assert "loading the Zmotion PC library" in line and "did not return within 1 s" in line
 
 
+def test_the_doctor_reports_a_blocking_constructor_in_one_line_and_exit_1(lib, monkeypatch):
+    from hil.zmotion import session
+
+    monkeypatch.setattr(session, "LOAD_LIMIT_S", 1.0)
+    r = run_entry("zmotion", "doctor", "--zmotion-lib", lib, env={"ALT_CTOR": "block", "ALT_BLOCK_S": "30"})
+    assert r.returncode == 1
+    line = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(line) == 1 and "did not return within 1 s" in line[0]
+    assert "verdict   cannot upload" in r.stdout
+
+
+def test_the_doctor_says_a_program_is_not_a_shared_library(tmp_path):
+    exe = tmp_path / "prog"
+    src = tmp_path / "prog.c"
+    src.write_text("int main(void) { return 0; }\n")
+    subprocess.run([alt.compiler(), "-fPIE", "-pie", "-o", str(exe), str(src)], check=True, timeout=60)
+    r = run_entry("zmotion", "doctor", "--zmotion-lib", exe)
+    assert r.returncode == 2 and "is not a shared library (Linux ELF 64-bit" in r.stderr and "executable" in r.stderr
+
+
 def test_a_constructor_that_crashes_is_a_failed_load_naming_the_signal(tmp_path, trot):
     so = compile_c(tmp_path, "#include <signal.h>\n"
                              "__attribute__((constructor)) static void boom(void) { raise(SIGSEGV); }\n"

@@ -31,17 +31,24 @@ WORKS = "02043fe2a983a176e260b4c5f9374080a11fa17ce05ee8c045e2162bdea93c53"    # 
 BROKEN = "51645957ed04ce29d842d920eb1e127fac3c06fe8ebca4d1510b68e4ad336c4a"   # 538 646 bytes
 
 
+IN_CI = os.environ.get("CI", "").lower() == "true"
+GIVEN = os.environ.get("ZMOTION_TEST_LIBS")
+
+
 def _libraries() -> list[Path]:
-    given = os.environ.get("ZMOTION_TEST_LIBS")
-    if given:
-        paths = [Path(p) for p in given.split(os.pathsep) if p]
-        return sorted(q for p in paths for q in (p.glob("*.so") if p.is_dir() else [p]))
-    if VENDOR_LIBS.is_dir():
-        return sorted(VENDOR_LIBS.glob("*.so"))
-    if os.environ.get("CI", "").lower() == "true":
-        pytest.fail(f"{VENDOR_LIBS} is missing in CI: the real Zmotion builds must be there", pytrace=False)
-    pytest.skip(f"no real Zmotion builds: {VENDOR_LIBS} is absent and ZMOTION_TEST_LIBS is not set",
-                allow_module_level=True)
+    if GIVEN:
+        paths = [Path(p) for p in GIVEN.split(os.pathsep) if p]
+        found = sorted(q for p in paths for q in (p.glob("*.so") if p.is_dir() else [p]) if q.is_file())
+    elif VENDOR_LIBS.is_dir():
+        found = sorted(VENDOR_LIBS.glob("*.so"))
+    else:
+        found = []
+    if found:
+        return found
+    where = f"ZMOTION_TEST_LIBS={GIVEN}" if GIVEN else str(VENDOR_LIBS)
+    if IN_CI:  # CI has the builds: their absence is a failure, never a skip
+        pytest.fail(f"no real Zmotion builds at {where} in CI", pytrace=False)
+    pytest.skip(f"no real Zmotion builds at {where} (set ZMOTION_TEST_LIBS to test others)", allow_module_level=True)
     return []
 
 
@@ -54,7 +61,10 @@ def _by_sha(sha: str) -> Path:
     for p in LIBS:
         if file_sha256(p) == sha:
             return p
-    pytest.skip(f"the build with sha256 {sha[:16]}... is not among {', '.join(p.name for p in LIBS)}")
+    missing = f"the build with sha256 {sha[:16]}... is not among {', '.join(p.name for p in LIBS)}"
+    if IN_CI and not GIVEN:  # the vendor folder in CI holds both published builds
+        pytest.fail(missing, pytrace=False)
+    pytest.skip(missing)
 
 
 @pytest.fixture(scope="module")

@@ -82,12 +82,31 @@ class DoctorReport:
         return asdict(self)
 
 
+def _has_interpreter(head: bytes, bits: int, endian: str) -> bool:
+    """Whether the ELF program headers (within ``head``) name an interpreter (PT_INTERP): a
+    program (a position-independent executable is ELF type 3 too), not a library."""
+    if bits == 64:
+        phoff, = struct.unpack_from(endian + "Q", head, 32)
+        phentsize, phnum = struct.unpack_from(endian + "HH", head, 54)
+    else:
+        phoff, = struct.unpack_from(endian + "I", head, 28)
+        phentsize, phnum = struct.unpack_from(endian + "HH", head, 42)
+    for i in range(phnum):
+        at = phoff + i * phentsize
+        if at + 4 > len(head):
+            break
+        if struct.unpack_from(endian + "I", head, at)[0] == 3:
+            return True
+    return False
+
+
 def _elf(head: bytes) -> tuple[str, int, bool]:
     bits = {1: 32, 2: 64}.get(head[4], 0)
     endian = "<" if head[5] == 1 else ">"
     e_type, machine = struct.unpack_from(endian + "HH", head, 16)
-    kind = "shared object" if e_type == 3 else f"ELF type {e_type} (not a shared object)"
-    return f"Linux ELF {bits}-bit {ELF_MACHINES.get(machine, f'machine {machine}')} {kind}", bits, e_type == 3
+    shared = e_type == 3 and bits in (32, 64) and not _has_interpreter(head, bits, endian)
+    kind = "shared object" if shared else "executable" if e_type in (2, 3) else f"ELF type {e_type}"
+    return f"Linux ELF {bits}-bit {ELF_MACHINES.get(machine, f'machine {machine}')} {kind}", bits, shared
 
 
 def _pe(head: bytes) -> tuple[str, int, bool]:
