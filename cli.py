@@ -967,12 +967,13 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
                f"{', baud ' + str(baud) if baud else ', unpaced'}{', faults ' + faults if faults else ''}); "
                "Ctrl-C to stop", err=True)
     sys.stdout.flush()
+    interrupted = False
     try:
         while ep._thread is not None and ep._thread.is_alive() and (mtcp is None or mtcp.alive) \
                 and (zeth is None or zeth.alive):
             time.sleep(0.2)
     except KeyboardInterrupt:
-        pass
+        interrupted = True
     finally:
         ep.stop()
         if mtcp is not None:
@@ -985,6 +986,8 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
         fail(f"server stopped: {ep.error}", 1)
     if mtcp is not None and mtcp.error is not None:
         fail(f"Modbus TCP server stopped: {type(mtcp.error).__name__}: {mtcp.error}; sim serve ends", 1)
+    if not interrupted:  # a transport's thread ended without an error: never a silent exit 0
+        fail("the served line ended (its transport stopped); sim serve ends", 1)
 
 
 @hil_group.command("serial")

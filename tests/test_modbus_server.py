@@ -345,3 +345,11 @@ def test_a_busy_modbus_tcp_port_is_a_one_line_error():
     with socket.create_server(("127.0.0.1", 0)) as busy:
         r = entry_run("sim", "serve", "--tcp", "0", "--modbus-tcp", str(busy.getsockname()[1]))
     assert r.returncode == 2 and "cannot serve Modbus TCP on 127.0.0.1:" in r.stderr and "--modbus-tcp PORT" in r.stderr
+
+
+def test_sim_serve_exits_1_when_its_line_transport_ends_without_an_error(monkeypatch):
+    from hil.link import server as srv
+
+    monkeypatch.setattr(srv.TcpServer, "_run", lambda self: None)  # the pump thread returns at once
+    r = entry_run("sim", "serve", "--tcp", "0")
+    assert r.returncode == 1 and "the served line ended" in r.stderr and "Traceback" not in r.stderr
