@@ -57,35 +57,15 @@ class MemoryMixin:
         tsize = self.table_size
         regs = self.modbus_regs
         nreg = self.n_modbus
-        inputs = self.inputs
-        outputs = self.outputs
-        nin, nout = self.n_inputs, self.n_outputs
         par = self._par
         nax = self.axes
         R = BasicRuntimeError
-        more_io = MORE_IO
 
         def _tab(x: float) -> float:
             i = int(x)
             if 0 <= i < tsize:
                 return table.item(i)
             raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
-
-        def _in(*x: float) -> float:
-            if len(x) != 1:
-                return io_bits(inputs, "IN", x)
-            i = int(x[0])
-            if 0 <= i < nin:
-                return 1.0 if inputs[i] else 0.0
-            raise R(f"IN({i}) out of range 0..{nin - 1}{more_io}")
-
-        def _op(*x: float) -> float:
-            if len(x) != 1:
-                return io_bits(outputs, "OP", x)
-            i = int(x[0])
-            if 0 <= i < nout:
-                return 1.0 if outputs[i] else 0.0
-            raise R(f"OP({i}) out of range 0..{nout - 1}{more_io}")
 
         def _mreg(x: float) -> float:
             i = int(x)
@@ -127,14 +107,40 @@ class MemoryMixin:
         def _tabx(i: int) -> float:
             raise R(f"TABLE index {i} out of range 0..{tsize - 1}")
 
-        def _inx(i: int) -> float:
-            raise R(f"IN({i}) out of range 0..{nin - 1}{more_io}")
-
         self._env_names = runtime_names(_MATH_ENV)
-        env.update(_INP=memoryview(inputs), _NIN=nin, _inx=_inx, _TM=memoryview(table), _TN=tsize, _tabx=_tabx, _tab=_tab, _in=_in, _op=_op, _mreg=_mreg, _mlong=_mlong, _par=_par, _dpos=_dpos,
-                   _idle=_idle, _ag=_ag, G=self._G)
+        env.update(_TM=memoryview(table), _TN=tsize, _tabx=_tabx, _tab=_tab, _mreg=_mreg, _mlong=_mlong, _par=_par,
+                   _dpos=_dpos, _idle=_idle, _ag=_ag, G=self._G)
+        env.update(self._io_env())  # _in, _op, _INP, _NIN, _inx
         env.update(self._device_env())  # _sys, _fn (hil.controller.devices)
         return env
+
+    def _io_env(self) -> dict[str, Any]:
+        """The digital I/O readers of compiled expressions: ``IN(n)``, ``IN(first, last)``, ``IN()``, and
+        the same for ``OP`` [manual p.150, p.152]; the pieces of the inlined ``IN(n)`` read."""
+        inputs, outputs = self.inputs, self.outputs
+        nin, nout = self.n_inputs, self.n_outputs
+        R = BasicRuntimeError
+
+        def _in(*x: float) -> float:
+            if len(x) != 1:
+                return io_bits(inputs, "IN", x)
+            i = int(x[0])
+            if 0 <= i < nin:
+                return 1.0 if inputs[i] else 0.0
+            raise R(f"IN({i}) out of range 0..{nin - 1}{MORE_IO}")
+
+        def _op(*x: float) -> float:
+            if len(x) != 1:
+                return io_bits(outputs, "OP", x)
+            i = int(x[0])
+            if 0 <= i < nout:
+                return 1.0 if outputs[i] else 0.0
+            raise R(f"OP({i}) out of range 0..{nout - 1}{MORE_IO}")
+
+        def _inx(i: int) -> float:
+            raise R(f"IN({i}) out of range 0..{nin - 1}{MORE_IO}")
+
+        return {"_in": _in, "_op": _op, "_INP": memoryview(inputs), "_NIN": nin, "_inx": _inx}
 
     def _set_mreg(self, i: float, v: float) -> None:
         j = int(i)

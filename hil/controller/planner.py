@@ -144,11 +144,8 @@ class MotionMixin:
             self._bus_move_check(spec[1])  # EtherCAT axes move only when mapped, started and enabled
         if self._latched:
             return nxt
-        if self._marks_on:  # the move carries MOVE_MARK; the next one gets mark + 1 unless the program sets it
-            b = spec[1][0]
-            mark = self._par[_MARK][b]
-            self._par[_MARK][b] = mark + 1
-            spec = spec + (mark,)
+        if self._marks_on:
+            spec = self._marked(spec)
         q = self._queues.get(spec[1][0])
         if q is None:
             q = self._queues[spec[1][0]] = _Queue(spec[1][0])
@@ -162,6 +159,14 @@ class MotionMixin:
             return _STOP
         self._enqueue(q, spec)
         return nxt
+
+    def _marked(self, spec: tuple) -> tuple:
+        """``spec`` carrying the base axis' MOVE_MARK; the next move gets mark + 1 unless the program
+        sets another [manual p.54, p.140]."""
+        b = spec[1][0]
+        mark = self._par[_MARK][b]
+        self._par[_MARK][b] = mark + 1
+        return spec + (mark,)
 
     def _enqueue(self, q: _Queue, spec: tuple) -> None:
         q.pending.append(spec)
