@@ -291,3 +291,14 @@ def test_on_still_reads_as_the_constant_one():
 def test_documented_forms_the_grammar_cannot_read_say_what_they_are(line, col, words):
     e = error_of(f"x = 1\n{line}\n")
     assert (e.line, e.col) == (2, col) and e.message.startswith(words)
+
+
+def test_run_without_a_blank_and_without_the_extension_starts_the_file(tmp_path):
+    """Manual p.100: run "aaa",1 runs aaa.bas in task 1; a published program writes RUN"x" with no blank."""
+    from hil.project import load_into, load_project
+    (tmp_path / "main.bas").write_text('RUN"worker",1\nDELAY 5\n?"main"\n')
+    (tmp_path / "worker.bas").write_text('?"worker"\n')
+    c = SimulatedController()
+    load_into(c, load_project([tmp_path / "main.bas", tmp_path / "worker.bas"]))
+    c.run(0.1)
+    assert c.console == ["worker", "main"]
