@@ -468,3 +468,27 @@ def test_a_pause_sent_online_while_pt_moves_stream_holds_at_a_segment_end():
     c.online("MOVE_RESUME")
     c.advance(1.0)
     assert held == 1 + 2 + 3 and c.dpos(0) == 21 and not c.running
+
+
+def test_remain_buffer_counts_the_free_entries_of_the_axis_buffer():
+    """p.144: REMAIN_BUFFER([mtype]) AXIS(n), 0 when the buffer is full (the vendor's PC library sends
+    ``?REMAIN_BUFFER(1) AXIS(n)``)."""
+    c = SimulatedController(axes=2, buffer_capacity=4)
+    c.load("BASE(1)\nMOVE(10)\nMOVE(10)\nMOVE(10)\n? REMAIN_BUFFER(1) AXIS(1), REMAIN_BUFFER AXIS(0), REMAIN_BUFFER\n"
+           "MOVE(10)\nMOVE(10)\nMOVE(10)\n? REMAIN_BUFFER(1) AXIS(1)\n", "rb.bas")
+    c.run(2)
+    assert c.console == ["2\t4\t2", "0"]
+
+
+def test_move_pause_and_resume_with_axis_as_the_pc_library_sends_them():
+    """p.53-54 in the vendor library's form ``MOVE_PAUSE(mode) AXIS(n)`` / ``MOVE_RESUME AXIS(n)``."""
+    c = SimulatedController(axes=2)
+    c.load(STRAIGHT.replace("BASE(0)", "BASE(1)") + "MOVE(10)\nMOVE(10)\nWAIT IDLE\n", "p.bas")
+    c.start()
+    c.advance(0.05)
+    c.online("MOVE_PAUSE(1) AXIS(1)")
+    c.advance(1.0)
+    held, status = c.dpos(1), c.online("?AXISSTATUS(1)")
+    c.online("MOVE_RESUME AXIS(1)")
+    c.advance(1.0)
+    assert (held, status, c.dpos(1)) == (10, "8388608", 20)

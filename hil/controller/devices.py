@@ -161,6 +161,7 @@ class DevicesMixin:
         })
         for name, f in self._readback_fns().items():  # motion read-backs of one axis (hil.controller.readback)
             table[name] = lambda a, f=f: f(axis(a))
+        table["REMAIN_BUFFER"] = lambda a, *mtype: self._remain_buffer(axis(a))
         table.update(self._signal_fns())  # timers, input scans, bits, CRC (hil.controller.signals)
         return table
 
@@ -280,7 +281,7 @@ class DevicesMixin:
             "DISABLE_GROUP": self._ctl_disable_group, "SETCOM": self._ctl_setcom,
             "PUTCHAR": self._ctl_putchar, "PRINT#": self._ctl_print_ch,
             "OP": lambda t, vals, ax, text: self._set_op_bits(vals),
-            "MOVE_PAUSE": lambda t, vals, ax, text: self._ctl_pause(t, int(vals[0]) if vals else 0),
+            "MOVE_PAUSE": lambda t, vals, ax, text: self._ctl_pause(t, int(vals[0]) if vals else 0, ax),
             "MOVE_RESUME": self._ctl_resume,
             "IN_SCAN": lambda t, vals, ax, text: (self._in_scan(*vals), None)[1],
             "TIMER_START": lambda t, vals, ax, text: self._timer_start(vals[0], vals[1]),
@@ -339,16 +340,16 @@ class DevicesMixin:
     def _ctl_print_ch(self, t: Any, vals: tuple, ax: Any, text: str | None) -> None:
         self.port(int(vals[0])).send((text or "").encode("gb18030", "replace") + b"\r\n")
 
-    def _ctl_pause(self, t: Any, mode: int) -> None:
-        """MOVE_PAUSE(mode) on the task's BASE group [manual p.53]."""
+    def _ctl_pause(self, t: Any, mode: int, ax: int | None = None) -> None:
+        """MOVE_PAUSE(mode) on the task's BASE group, or on axis ``ax`` (``AXIS(n)``) [manual p.53]."""
         self._marks_on = True  # (e.g. sent online): the PT streaming shortcuts do not see a pause
-        for q in self._group_queues(t.group):
+        for q in self._group_queues(t.group if ax is None else (ax,)):
             self._pause_queue(q, mode)
         self._version += 1
 
-    def _ctl_resume(self, t: Any, vals: tuple, ax: Any, text: Any) -> None:
-        """MOVE_RESUME on the task's BASE group [manual p.54]."""
-        for q in self._group_queues(t.group):
+    def _ctl_resume(self, t: Any, vals: tuple, ax: int | None, text: Any) -> None:
+        """MOVE_RESUME on the task's BASE group, or on axis ``ax`` (``AXIS(n)``) [manual p.54]."""
+        for q in self._group_queues(t.group if ax is None else (ax,)):
             self._resume_queue(q)
 
     def _print_formatter(self, items: list[tuple[str, Any]]) -> Callable:

@@ -10,7 +10,7 @@ when a program reads them (compiled as ``_fn(name, axis)``), from the planner's 
   bit 23: the buffer is paused) reads as latched while it lasts.  Writing 0 clears the latch.
 * ``MTYPE`` / ``NTYPE`` [p.140-142]: the type of the current / next move (table :data:`MOVE_TYPES`).
 * ``ENDMOVE`` / ``ENDMOVE_BUFFER`` [p.130]: end position of the current / of every buffered move.
-* ``MOVE_CURMARK`` [p.139], ``MOVES_BUFFERED`` [p.139], ``LOADED`` [p.135].
+* ``MOVE_CURMARK`` [p.139], ``MOVES_BUFFERED`` [p.139], ``LOADED`` [p.135], ``REMAIN_BUFFER`` [p.144].
 * ``MSPEED`` / ``VP_SPEED`` [p.140, p.149], ``REMAIN`` [p.144]: speed over the last servo tick and the
   distance left of the current move.
 
@@ -89,6 +89,12 @@ class ReadbackMixin:
     def _curmark(self, a: int) -> float:
         seg, _ = self._active(a)
         return -1.0 if seg is None else float(seg.mark)
+
+    def _remain_buffer(self, a: int) -> float:
+        """REMAIN_BUFFER AXIS(a) [manual p.144]: free entries of the motion buffer of base axis ``a``
+        (0: full, the next move blocks); every simulated move takes one entry."""
+        q = self._queues.get(a)
+        return float(self.buffer_capacity - (len(q.pending) if q is not None else 0))
 
     def _moves_buffered(self, a: int) -> float:
         return float(sum(1 for q in self._queues.values() for spec in q.pending if a in spec[1]))

@@ -636,6 +636,8 @@ class _Compiler:
     def ref_expr(self, ref: Tree) -> Expr:
         name_tok, parens, args, axis_node = self.args_of(ref)
         name = str(name_tok).upper()
+        if name == "REMAIN_BUFFER" and self.lookup_var(name) is None:  # controller: [manual p.144]
+            return self.remain_buffer(ref, args, axis_node)
         if axis_node is not None and name not in N.AXIS_PARAMS:
             raise self.err(ref, f"AXIS(n) cannot follow {name}")
         if name in N.AXIS_PARAMS:
@@ -735,6 +737,15 @@ class _Compiler:
         if self.lookup_var(name) is not None or name in self.consts:
             raise self.err(ref, f"{name} is not an array")
         raise self.err(ref, f"unknown name {name}")
+
+    def remain_buffer(self, ref: Tree, args: list[Any], axis_node: Any) -> Expr:
+        """controller: ``REMAIN_BUFFER([mtype]) AXIS(n)`` [manual p.144], the free entries of the axis'
+        motion buffer (the base axis without AXIS; every move takes one entry, so mtype is only checked)."""
+        if len(args) > 1:
+            raise self.err(ref, "REMAIN_BUFFER takes at most one argument (an MTYPE), then AXIS(n)")
+        es = [self._expr(a) for a in args]
+        ax = self._expr(axis_node) if axis_node is not None else Expr("t.base", 0)
+        return Expr(f"_fn('REMAIN_BUFFER', {', '.join(e.src for e in [ax, *es])})", 1)
 
     def memory_arg(self, node: Any, what: str) -> Expr:
         """controller: an argument naming memory, TABLE or an array without an index (``_fn`` gets the
