@@ -161,6 +161,14 @@ def test_a_released_line_that_comes_before_the_flag_is_an_earlier_runs_and_fails
     assert "upload step 7" in line and "arrived before the start flag was set" in line
 
 
+def test_a_rom_download_reads_an_earlier_runs_lines_away_before_resume(lib, trot):
+    """Nothing runs between a ROM download and ZMC_Resume: the same stale lines that fail the
+    RAM upload above are read away there, and the upload passes on this run's own lines."""
+    r = upload(lib, trot, "--rom", "--run", env={"ALT_MSG_STALE": "after"})
+    assert r.returncode == 0, r.stderr
+    assert "to ROM" in r.stdout and "released, running" in r.stdout
+
+
 def test_a_state_that_is_not_running_after_the_release_fails_the_upload(lib, trot):
     from hil.zmotion.session import load
     from hil.zmotion.upload import StepFailed, Target, upload_zmotion

@@ -334,6 +334,7 @@ class Connection:
         self.closed_with: str | None = None  #: why ZMC_Close could not be called, if it could not
         self.timeout_note: str | None = None  #: why ZMC_SetTimeOut did not take, if it did not
         self.resume_error: str | None = None  #: what ZMC_Resume answered after the download, if it refused
+        self.stale_lines = 0  #: earlier-run lines read away between a ROM download and ZMC_Resume
 
     def __enter__(self) -> "Connection":
         return self
@@ -438,12 +439,17 @@ class Connection:
         :meth:`ZmotionLibrary.make_zpj`, then ``ZMC_MakeZarAndRamRun2`` (RAM, ``rom=False``) or
         ``ZMC_MakeZarAndDown2`` (ROM) with an empty password ``""`` and uid 0, then
         ``ZMC_Resume``. ``basfile`` must already follow the library's rules (a short folder, a
-        name of at most 25 bytes ending ``.bas``: :mod:`hil.zmotion.packing` stages it)."""
+        name of at most 25 bytes ending ``.bas``: :mod:`hil.zmotion.packing` stages it).
+
+        After a ROM download nothing runs until ``ZMC_Resume``: what the message buffer holds
+        then is an earlier run's output and is read away first (``stale_lines`` counts it), so
+        that no earlier banner can pass for this download's."""
         call = "ZMC_MakeZarAndDown2" if rom else "ZMC_MakeZarAndRamRun2"
         self.z.require(call)
         zpj, basdir = self.z.make_zpj(os.path.abspath(basfile))
         password = create_string_buffer(b"")
         self.z.check(call, self._call(call, zpj, create_string_buffer(basdir), password, 0))
+        self.stale_lines = self._drain_stale() if rom else 0
         self.resume_error = None
         try:
             self.resume()
@@ -451,6 +457,20 @@ class Connection:
             # a library may refuse to resume a program that already runs: whether it runs is
             # for the caller's state check to say (it shows this error if it does not)
             self.resume_error = str(exc)
+
+    def _drain_stale(self, max_reads: int = 64) -> int:
+        """Read away what the message buffer holds (at most ``max_reads`` calls); line ends read
+        (1 for text without one). A library that refuses the read before a run gives 0."""
+        dropped = 0
+        for _ in range(max_reads):
+            try:
+                chunk = self.read_message()
+            except ZmotionError:
+                break
+            if not chunk:
+                break
+            dropped += chunk.count("\n") or 1
+        return dropped
 
     def get4x(self, start: int, count: int) -> list[int]:
         """``ZMC_Modbus_Get4x``: ``count`` holding registers from ``start`` (MODBUS_REG)."""

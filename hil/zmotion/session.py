@@ -409,6 +409,7 @@ class RemoteConnection:
         self.closed_with: str | None = None  #: why ZMC_Close could not be called, if it could not
         self.timeout_note: str | None = None  #: why ZMC_SetTimeOut did not take, if it did not
         self.resume_error: str | None = None  #: what ZMC_Resume answered after the download, if it refused
+        self.stale_lines = 0  #: earlier-run lines read away between a ROM download and ZMC_Resume
 
     def __enter__(self) -> "RemoteConnection":
         return self
@@ -486,6 +487,7 @@ class RemoteConnection:
         got = self._call("bas_down", os.fspath(basfile), bool(rom), limit=DOWNLOAD_LIMIT_S,
                          call=f"the download (ZMC_MakeOneFileZpj, {down}, ZMC_Resume)")
         self.resume_error = got.get("resume_error")
+        self.stale_lines = int(got.get("stale_lines") or 0)
 
     def get4x(self, start: int, count: int) -> list[int]:
         """``ZMC_Modbus_Get4x``: ``count`` holding registers from ``start``."""

@@ -443,7 +443,8 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
         s = start(3, ("ROM" if rom else "RAM") + f" as {shown} ({len(exp.data)} bytes)"
                   + (f"; {stale} earlier message line(s) discarded" if stale else ""))
         _download(conn, exp, shown, rom)
-        done(3, s, f"the controller shows it as {shown}")
+        done(3, s, f"the controller shows it as {shown}" + (f"; {conn.stale_lines} earlier message line(s) "
+                                                             "read away before ZMC_Resume" if conn.stale_lines else ""))
 
         msgs = _Messages(conn)
         s = start(4)

@@ -94,7 +94,7 @@ def _conn_call(st: _State, req: dict[str, Any]) -> Any:
     if method is None:
         raise ZmotionError(str(req.get("method")), 30002, "not a call the library process makes")
     value = method(c, *req.get("args", []))
-    return {"value": value, "resume_error": c.resume_error, "timeout_ms": c.z.timeout_ms}
+    return {"value": value, "resume_error": c.resume_error, "stale_lines": c.stale_lines, "timeout_ms": c.z.timeout_ms}
 
 
 def _close(st: _State, req: dict[str, Any]) -> Any:

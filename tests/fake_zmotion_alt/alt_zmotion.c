@@ -426,16 +426,16 @@ static int32 load_program(ZMC_HANDLE h, void *zpj, const char *basdir, int rom) 
     c->state_zero_left = (int)envl("ALT_STATE_ZERO", 2);
     c->empty_left = (int)envl("ALT_MSG_EMPTY", 0);
     c->running = rom ? 0 : 1;
+    if (enveq("ALT_MSG_STALE", "after") && c->banner[0]) { /* an earlier run's lines, left behind */
+        msg_push(c, c->banner);
+        msg_push(c, "zmc-gait: released");
+    }
     if (!rom) {
         /* what the program prints at start-up */
         if (enveq("ALT_MSG_PRE", "1")) {
             msg_push(c, "ZMC432-V2 firmware 4.93-20240101");
             msg_push(c, "SERVO_PERIOD=1000");
             msg_push(c, "WARN: file \"trot.bas\" line 3: zmc-gait banner is printed later");
-        }
-        if (enveq("ALT_MSG_STALE", "after") && c->banner[0]) { /* an earlier run's lines */
-            msg_push(c, c->banner);
-            msg_push(c, "zmc-gait: released");
         }
         if (enveq("ALT_REFUSE", "1")) {
             msg_push(c, "zmc-gait: refused: EtherCAT found 1 nodes, robot file needs 2");
