@@ -202,3 +202,18 @@ def test_a_port_already_taken_is_a_parameter_error_naming_it(link):
         port = taken.getsockname()[1]
         with pytest.raises(ParameterError, match=f"cannot listen on 127.0.0.1:{port}"):
             serve(link, "127.0.0.1", port)
+
+
+def test_sim_serve_refuses_a_zmotion_eth_address_that_is_not_ipv4_in_one_line():
+    from cli_entry import run_entry
+    from test_cli_core import one_line_error
+
+    line = one_line_error(run_entry("sim", "serve", "--zmotion-eth", "my-robot"))
+    assert "--zmotion-eth: 'my-robot' is not an IPv4 address" in line
+
+
+def test_sim_serve_without_any_transport_names_zmotion_eth_as_a_choice():
+    from cli_entry import run_entry
+    from test_cli_core import one_line_error
+
+    assert "--zmotion-eth ADDR alone" in one_line_error(run_entry("sim", "serve"))
