@@ -85,3 +85,10 @@ def test_a_declared_variable_may_take_a_documented_unmodelled_name():
 
 def test_modelled_names_are_never_refused_as_unmodelled():
     assert all(N.unmodelled(n) is None for n in N.modelled_names())
+
+
+def test_a_parameter_of_newer_manuals_is_refused_as_unmodelled_not_unknown():
+    """ENCODER_SERVO (issue 17: a real parameter reported as "unknown name") is not in manual V2.7; it is
+    listed in names.UNMODELLED_PARAMS and refused as such."""
+    e = error_of("x = 1\nENCODER_SERVO(0) = 1\n")
+    assert (e.line, e.col) == (2, 1) and "a controller parameter the simulator does not model" in e.message
