@@ -376,6 +376,22 @@ def test_the_library_stdout_line_does_not_reach_ours(fake_lib, bundles):
     assert r.stdout.startswith("downloaded trot.bas") and len(r.stdout.splitlines()) == 1
 
 
+def test_the_matcher_compares_the_axes_a_sample_holds_but_requires_every_driven_one():
+    import numpy as np
+
+    from hil.link.watch import Matcher
+
+    replay = np.array([[0.0, 0.0, 5.0], [1.0, 2.0, 5.0], [2.0, 4.0, 5.0]])
+    nan = float("nan")
+    m = Matcher(replay, 0.0, required=[0, 1])
+    assert m.add(np.array([1.0, 2.0, nan]), 0.0) and m.ticks == [1]  # axis 2 not asked: not compared
+    assert m.add(np.array([2.0, 4.0]), 0.0) and m.ticks == [1, 2]    # shorter than the replay: fine
+    assert not m.add(np.array([2.0, nan, 5.0]), 0.0)                   # axis 1 is driven: missing
+    assert m.missing == (2, [1], 2) and m.unmatched == 2
+    short = Matcher(replay, 0.0, required=[0, 1, 2])
+    assert not short.add(np.array([0.0, 0.0]), 0.0) and short.missing == (0, [2], 2)
+
+
 def test_the_simulator_answers_star_max_and_it_parses_leniently(fake_lib, monkeypatch):
     from codegen.controller_model import ControllerModel
     from hil.zmotion.session import load
