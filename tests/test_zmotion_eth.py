@@ -288,3 +288,11 @@ def test_long_program_output_is_read_in_parts_until_the_no_more_flag(session, li
         if data[0]:
             break
     assert (flags, text) == ([0, 0, 1], b"0123456789abcdef")
+
+
+def test_a_new_open_on_the_same_udp_peer_forgets_the_earlier_clients_replies_and_output(service):
+    s = service.session("udp")
+    s.datagram(frame(OPEN_192K), 0.0)
+    s.datagram(vendor(2, 1, b"?7*6\x00"), 0.0)      # output left unread by a client that went away
+    s.datagram(frame(OPEN_192K), 0.0)                # a new process, seq from 0 again
+    assert reply_fields(s.datagram(frame(EXEC_IDLE_POLL), 0.0))[3] == b"\x02"

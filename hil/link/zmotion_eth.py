@@ -194,6 +194,8 @@ class EthSession:
         if cmd == CMD_HEARTBEAT:
             self.service.count("heartbeats")
             return b""  # sent every 5 s; no reply expected
+        if cmd == CMD_SPEC:
+            self.restart()  # ZMC_OpenEth: a new handle (on UDP maybe a new process on an old port)
         key = (cmd, seq, payload)
         cached = self.replies.get(key)
         if cached is not None:
@@ -216,6 +218,14 @@ class EthSession:
         while len(self.replies) > REPLY_CACHE:
             self.replies.popitem(last=False)
         return mbap(tid, reply)
+
+    def restart(self) -> None:
+        """Forget what an earlier client left: command line, output, download, replies."""
+        self.line.clear()
+        self.output.clear()
+        self.output_err = 0
+        self.download = None
+        self.replies.clear()
 
     # ------------------------------------------------------------------ command line
     def run_lines(self) -> None:
