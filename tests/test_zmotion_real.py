@@ -194,11 +194,12 @@ def test_the_library_text_of_a_code_outside_its_table_is_our_own(works):
 
 # ----------------------------------------------------------------------------- where nothing answers
 def _in_private_network(script: str, timeout: float) -> subprocess.CompletedProcess:
-    if shutil.which("unshare") is None:
-        pytest.skip("unshare is not installed")
+    for tool in ("unshare", "ip"):
+        if shutil.which(tool) is None:
+            (pytest.fail if IN_CI else pytest.skip)(f"{tool} is not installed (.ci/run installs it in CI)")
     r = subprocess.run(["unshare", "-rn", "sh", "-c", f"ip link set lo up && {sys.executable} -c \"$0\"", script],
                        capture_output=True, text=True, timeout=timeout, cwd=ROOT)
-    if "unshare:" in r.stderr and r.returncode != 0 and os.environ.get("CI", "").lower() != "true":
+    if "unshare:" in r.stderr and r.returncode != 0 and not IN_CI:
         pytest.skip(f"no private network namespace here: {r.stderr.strip()}")
     return r
 
