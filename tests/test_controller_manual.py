@@ -492,3 +492,17 @@ def test_move_pause_and_resume_with_axis_as_the_pc_library_sends_them():
     c.online("MOVE_RESUME AXIS(1)")
     c.advance(1.0)
     assert (held, status, c.dpos(1)) == (10, "8388608", 20)
+
+
+def test_following_error_is_zero_and_its_limits_are_stored():
+    """p.132: FE = DPOS - MPOS (0 on the simulated ideal axis, also while it moves); FE_LIMIT and
+    FE_RANGE are stored (never reached)."""
+    _, tr = run(STRAIGHT + "FE_LIMIT = 5\nFE_RANGE = 2\nMOVE(10)\nDELAY 20\n? FE, DPOS - MPOS, FE_LIMIT, FE_RANGE\n")
+    assert tr.console == ["0\t0\t5\t2"]
+
+
+def test_fe_is_read_only():
+    """p.132: FE is an axis status."""
+    with pytest.raises(BasicError) as e:
+        run("FE = 1\n")
+    assert "read-only" in e.value.message

@@ -124,7 +124,7 @@ SID = {name: p.sid for name, p in SYSTEM_PARAMS.items()}
 #: is refused with its location (it must never become a plain variable).
 UNMODELLED_PARAMS: frozenset[str] = frozenset("""
 CORNER_MODE CLUTCH_RATE DECEL_ANGLE STOP_ANGLE FULL_SP_RADIUS ZSMOOTH SP FORCE_SPEED ENDMOVE_SPEED
-STARTMOVE_SPEED ENCODER ENCODER_RATIO ENCODER_STATUS FE FE_LIMIT FE_RANGE FHOLD_IN FHSPEED HOMEWAIT
+STARTMOVE_SPEED ENCODER ENCODER_RATIO ENCODER_STATUS FHOLD_IN FHSPEED HOMEWAIT
 JOGSPEED FWD_JOG REV_JOG FAST_JOG VECTOR_BUFFERED
 DRIVE_TORQUE DRIVE_MODE DRIVE_FE DRIVE_FE_LIMIT DAC OUTLIMIT
 PP_STEP AXIS_ZSET AXIS_MODE REP_DIST REP_OPTION STEP_RATIO LIMIT_BUFFERED INVERT_DIR AXIS_ERRCODE
@@ -260,6 +260,9 @@ _PARAM_LIST = [
     ("VP_SPEED", False, 2, 0.0, "speed of the current move, units/s (the base axis of a group: the vector speed)"),
     ("REMAIN", False, 2, 0.0, "distance of the current move still to go, units (the base axis: vector distance)"),
     ("SERVO", True, 0, 0.0, "closed-loop switch ON/OFF [manual p.146] (controller: stored; every axis is an ideal pulse axis)"),
+    ("FE", False, 0, 0.0, "following error DPOS - MPOS [manual p.132]: 0 (controller: the axis is ideal, MPOS = DPOS)"),
+    ("FE_LIMIT", True, 0, 0.0, "largest following error allowed [manual p.132] (controller: stored; never reached, FE is 0)"),
+    ("FE_RANGE", True, 0, 0.0, "following error that warns [manual p.132] (controller: stored; never reached, FE is 0)"),
 ]
 
 #: axis parameters the controller computes when read (compiled as ``_fn(name, axis)``), not stored
