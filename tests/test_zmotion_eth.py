@@ -296,3 +296,40 @@ def test_a_new_open_on_the_same_udp_peer_forgets_the_earlier_clients_replies_and
     s.datagram(vendor(2, 1, b"?7*6\x00"), 0.0)      # output left unread by a client that went away
     s.datagram(frame(OPEN_192K), 0.0)                # a new process, seq from 0 again
     assert reply_fields(s.datagram(frame(EXEC_IDLE_POLL), 0.0))[3] == b"\x02"
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_CMDS = st.sampled_from([0, 1, 2, 3, 4, 5, 0x64, 0x66, 0x67, 0x68, 0x69, 0x6D, 0x6E, 0x14A, 0x6F, 0xFFFF])
+
+
+@st.composite
+def _frames(draw) -> bytes:
+    """Well-framed and broken requests: vendor messages with any cmd/seq/payload (and a
+    wrong len now and then), plain Modbus PDUs, any unit, or raw bytes."""
+    kind = draw(st.sampled_from(["vendor", "modbus", "raw"]))
+    if kind == "raw":
+        return draw(st.binary(max_size=64))
+    unit = draw(st.sampled_from([0xFE, 0xFE, 0xFE, 0x01]))
+    if kind == "modbus":
+        pdu = bytes([unit, draw(st.integers(0, 0x7F))]) + draw(st.binary(max_size=20))
+    else:
+        payload = draw(st.binary(max_size=40))
+        length = draw(st.one_of(st.just(6 + len(payload)), st.integers(0, 0xFFFF)))
+        pdu = bytes([unit, 0x48]) + struct.pack("<HHH", length, draw(_CMDS), draw(st.integers(0, 0xFFFF))) + payload
+    return struct.pack(">HHH", draw(st.integers(0, 0xFFFF)), 0, len(pdu)) + pdu
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(frames=st.lists(_frames(), max_size=6), udp=st.booleans())
+def test_no_request_sequence_raises_or_sends_a_frame_the_538k_build_cannot_take(service, frames, udp):
+    s = service.session("udp" if udp else "tcp")
+    for f in frames:
+        out = s.datagram(f, 0.0) if udp else s.feed(f, 0.0)
+        while out:
+            size = 6 + struct.unpack_from(">H", out, 4)[0]
+            assert size <= ze.MAX_FRAME and out[6] == 0xFE
+            out = out[size:]
+        if s.closed is not None:
+            break
