@@ -38,6 +38,7 @@ import numpy as np
 from codegen.banner import BANNER_PREFIX
 
 from .errors import LinkError, NoReplyError
+from .modbus import dpos_floats, first_line
 from .modbus_slave import DPOS_BASE
 from .replay import Check  # one check of the watch report: the same record as the serial replay's
 
@@ -173,15 +174,13 @@ class ModbusSource:
         try:
             rr = self.client.read_holding_registers(start, count=count, device_id=self.unit)
         except ModbusException as exc:
-            raise NoReplyError(f"no Modbus reply from {self.name}: {str(exc).splitlines()[0]}") from None
+            raise NoReplyError(f"no Modbus reply from {self.name}: {first_line(exc)}") from None
         if rr.isError():
             raise LinkError(f"{self.name} refused the read of registers {start}..{start + count - 1}: "
                             f"exception code {getattr(rr, 'exception_code', '?')}")
         return list(rr.registers)
 
     def read(self) -> list[float]:
-        from .modbus import dpos_floats
-
         return dpos_floats(self._regs(DPOS_BASE, 2 * self.axes), self.axes, self.name)
 
     def finished(self) -> str | None:
@@ -193,7 +192,7 @@ class ModbusSource:
         try:
             rr = self.client.write_register(int(flag_reg), 1, device_id=self.unit)
         except ModbusException as exc:
-            raise NoReplyError(f"no Modbus reply from {self.name}: {str(exc).splitlines()[0]}") from None
+            raise NoReplyError(f"no Modbus reply from {self.name}: {first_line(exc)}") from None
         if rr.isError():
             raise LinkError(f"{self.name} refused the start flag write (register {flag_reg})")
 
