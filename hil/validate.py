@@ -401,91 +401,131 @@ def validate(
         raise ParameterError(f"trace positions must be ticks × axes, got shape {p.shape}")
     servo = float(trace.servo_period)
     ctx = _Ctx(robot, p, servo, tolerances, {m.axis: m for m in robot.motors})
-    checks: dict[str, Check] = {}
-    skipped: list[tuple[str, str]] = []
-    t0: int | None = None
-    n_cycles: int | None = None
-    stop = getattr(trace, "estop_tick", None) if estop_expected else None
-
-    no_limits = "no robot file, pulse table or manifest says which axes the robot's limits apply to"
-    if limits:
-        checks["pulse_rate"] = _check_pulse_rate(ctx)
-        checks["soft_limits"] = _check_soft_limits(ctx)
-    else:
-        skipped += [("pulse_rate", no_limits), ("accel", no_limits), ("soft_limits", no_limits)]
-    checks["float_range"] = _check_float_range(ctx, table)
-    rep_cycles = 0
-    if table is not None and getattr(trace, "repeats", ()):
-        if any(per % table.cycle_ticks for _r, per, _m in trace.repeats):
-            raise ParameterError("the trace's repeated periods are not whole cycles of the table")
-        rep_cycles = sum(per // table.cycle_ticks * m for _r, per, m in trace.repeats)
-        if cycles:
-            cycles = max(1, cycles - rep_cycles)
-
+    run = _Run({}, [], limits)
+    _limit_checks(ctx, run)
+    run.checks["float_range"] = _check_float_range(ctx, table)
+    rep_cycles, cycles = _repeated_cycles(trace, table, cycles)
     if table is None:
         for name in ("segment_ends", "closure", "phase", "loop_seam", "foot_path"):
-            skipped.append((name, "no pulse table"))
-        if limits:
-            checks["accel"] = _check_accel_runs(ctx)
-        checks["completed"] = _check_completed_plain(trace, cycles, resident)
+            run.skipped.append((name, "no pulse table"))
+        _plain_checks(ctx, run, trace, cycles, resident)
     else:
-        if abs(table.servo_period - servo) > 1e-12 * max(servo, 1e-12):
-            raise ParameterError(
-                f"the trace's servo period {servo!r} s differs from the table's {table.servo_period!r} s")
-        axes = _columns_for(table, p)
-        q = p[:, axes]
-        loc = locate_table(q, table, tolerances.position_pulses)
-        t0 = loc.t0
-        if t0 is None:
-            checks["segment_ends"] = Check(
-                "segment_ends", False,
-                f"the table is not in the trace: {loc.how} (row 0 = {_row_text(table, 0)})",
-                expected=None, actual=None)
-            for name in ("closure", "phase", "loop_seam", "foot_path"):
-                skipped.append((name, "the table was not found in the trace"))
-            if limits:
-                checks["accel"] = _check_accel_runs(ctx)
-            checks["completed"] = _check_completed_plain(trace, cycles, resident)
-        else:
-            n_cycles = _count_cycles(q, table, t0, cycles, tolerances.position_pulses)
-            checks["segment_ends"] = _check_segment_ends(ctx, q, table, axes, t0, n_cycles, loc, stop)
-            closure = _check_closure(ctx, q, table, axes, t0, n_cycles, stop)
-            if closure is None:
-                skipped.append(("closure", f"no cycle ended before the emergency stop at tick {stop}"))
-            else:
-                checks["closure"] = closure
-            if limits:
-                checks["accel"] = _check_accel_table(ctx, q, table, axes, t0, n_cycles)
-            seam = _check_loop_seam(ctx, q, table, axes, t0, n_cycles)
-            if seam is None:
-                skipped.append(("loop_seam", f"{table.rows - 1} segments per cycle: no boundary inside the "
-                                             f"cycle to compare the seam with"))
-            else:
-                checks["loop_seam"] = seam
-            legs = _table_legs(robot, table.axes)
-            if planned is None:
-                skipped.append(("phase", "no planned gait given"))
-                skipped.append(("foot_path", "no planned trajectory given"))
-            elif not legs:
-                skipped.append(("phase", "no leg has both motors in the table"))
-                skipped.append(("foot_path", "no leg has both motors in the table"))
-            else:
-                bounds = _leg_bounds(ctx, table, planned, legs)
-                if len(legs) < 2:
-                    skipped.append(("phase", f"one leg only ({legs[0].name}): no phase relation to check"))
-                else:
-                    phase = _check_phase(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds, stop)
-                    if phase is None:
-                        skipped.append(("phase", f"no full cycle before the emergency stop at tick {stop}"))
-                    else:
-                        checks["phase"] = phase
-                checks["foot_path"] = _check_foot_path(ctx, q, table, axes, t0, n_cycles, planned, legs, bounds)
-            checks["completed"] = _check_completed_table(trace, q, table, t0, cycles, n_cycles, resident,
-                                                         tolerances.position_pulses, rep_cycles)
+        _table_checks(ctx, run, trace, table, planned, cycles, resident, rep_cycles,
+                      getattr(trace, "estop_tick", None) if estop_expected else None)
     if estop_expected:
-        checks["completed"] = _check_completed_estop(trace)
-    ordered = [checks[name] for name in CHECK_NAMES if name in checks]
+        run.checks["completed"] = _check_completed_estop(trace)
+    return _report(trace, run, rep_cycles)
+
+
+@dataclass
+class _Run:
+    """What :func:`validate` gathers: checks by name, skipped checks with the reason, where the table
+    starts (``t0``) and the cycles the checks covered."""
+
+    checks: dict[str, Check]
+    skipped: list[tuple[str, str]]
+    limits: bool
+    t0: int | None = None
+    n_cycles: int | None = None
+
+
+_NO_LIMITS = "no robot file, pulse table or manifest says which axes the robot's limits apply to"
+
+
+def _limit_checks(ctx: _Ctx, run: _Run) -> None:
+    """``pulse_rate`` and ``soft_limits`` (``accel`` depends on the table), or the three skipped."""
+    if run.limits:
+        run.checks["pulse_rate"] = _check_pulse_rate(ctx)
+        run.checks["soft_limits"] = _check_soft_limits(ctx)
+    else:
+        run.skipped += [("pulse_rate", _NO_LIMITS), ("accel", _NO_LIMITS), ("soft_limits", _NO_LIMITS)]
+
+
+def _repeated_cycles(trace: "Trace", table: "PulseTable | None", cycles: int | None) -> tuple[int, int | None]:
+    """Table cycles inside the trace's repeated periods, and the cycles left to find in its stored rows."""
+    if table is None or not getattr(trace, "repeats", ()):
+        return 0, cycles
+    if any(per % table.cycle_ticks for _r, per, _m in trace.repeats):
+        raise ParameterError("the trace's repeated periods are not whole cycles of the table")
+    rep_cycles = sum(per // table.cycle_ticks * m for _r, per, m in trace.repeats)
+    if cycles:
+        cycles = max(1, cycles - rep_cycles)
+    return rep_cycles, cycles
+
+
+def _plain_checks(ctx: _Ctx, run: _Run, trace: "Trace", cycles: int | None, resident: bool) -> None:
+    """The checks that need no table: accel over the whole trace and ``completed``."""
+    if run.limits:
+        run.checks["accel"] = _check_accel_runs(ctx)
+    run.checks["completed"] = _check_completed_plain(trace, cycles, resident)
+
+
+def _table_checks(ctx: _Ctx, run: _Run, trace: "Trace", table: "PulseTable", planned: Plan | None,
+                  cycles: int | None, resident: bool, rep_cycles: int, stop: int | None) -> None:
+    """Find the table in the trace, then the checks against it (or say why they could not run)."""
+    servo = ctx.servo
+    if abs(table.servo_period - servo) > 1e-12 * max(servo, 1e-12):
+        raise ParameterError(
+            f"the trace's servo period {servo!r} s differs from the table's {table.servo_period!r} s")
+    axes = _columns_for(table, ctx.p)
+    q = ctx.p[:, axes]
+    tol = ctx.tol.position_pulses
+    loc = locate_table(q, table, tol)
+    run.t0 = t0 = loc.t0
+    if t0 is None:
+        run.checks["segment_ends"] = Check(
+            "segment_ends", False, f"the table is not in the trace: {loc.how} (row 0 = {_row_text(table, 0)})",
+            expected=None, actual=None)
+        for name in ("closure", "phase", "loop_seam", "foot_path"):
+            run.skipped.append((name, "the table was not found in the trace"))
+        _plain_checks(ctx, run, trace, cycles, resident)
+        return
+    run.n_cycles = n = _count_cycles(q, table, t0, cycles, tol)
+    run.checks["segment_ends"] = _check_segment_ends(ctx, q, table, axes, t0, n, loc, stop)
+    closure = _check_closure(ctx, q, table, axes, t0, n, stop)
+    if closure is None:
+        run.skipped.append(("closure", f"no cycle ended before the emergency stop at tick {stop}"))
+    else:
+        run.checks["closure"] = closure
+    if run.limits:
+        run.checks["accel"] = _check_accel_table(ctx, q, table, axes, t0, n)
+    seam = _check_loop_seam(ctx, q, table, axes, t0, n)
+    if seam is None:
+        run.skipped.append(("loop_seam", f"{table.rows - 1} segments per cycle: no boundary inside the "
+                                         f"cycle to compare the seam with"))
+    else:
+        run.checks["loop_seam"] = seam
+    _gait_checks(ctx, run, q, table, axes, t0, n, planned, stop)
+    run.checks["completed"] = _check_completed_table(trace, q, table, t0, cycles, n, resident, tol, rep_cycles)
+
+
+def _gait_checks(ctx: _Ctx, run: _Run, q: np.ndarray, table: "PulseTable", axes: list[int], t0: int, n: int,
+                 planned: Plan | None, stop: int | None) -> None:
+    """``phase`` and ``foot_path`` (they need the planned gait and legs with both motors in the table)."""
+    legs = _table_legs(ctx.robot, table.axes)
+    if planned is None:
+        run.skipped += [("phase", "no planned gait given"), ("foot_path", "no planned trajectory given")]
+        return
+    if not legs:
+        run.skipped += [(name, "no leg has both motors in the table") for name in ("phase", "foot_path")]
+        return
+    bounds = _leg_bounds(ctx, table, planned, legs)
+    if len(legs) < 2:
+        run.skipped.append(("phase", f"one leg only ({legs[0].name}): no phase relation to check"))
+    else:
+        phase = _check_phase(ctx, q, table, axes, t0, n, planned, legs, bounds, stop)
+        if phase is None:
+            run.skipped.append(("phase", f"no full cycle before the emergency stop at tick {stop}"))
+        else:
+            run.checks["phase"] = phase
+    run.checks["foot_path"] = _check_foot_path(ctx, q, table, axes, t0, n, planned, legs, bounds)
+
+
+def _report(trace: "Trace", run: _Run, rep_cycles: int) -> Report:
+    """The checks in :data:`CHECK_NAMES` order, with the repeated periods' notes and cycle counts."""
+    ordered = [run.checks[name] for name in CHECK_NAMES if name in run.checks]
     notes: tuple[str, ...] = ()
+    n_cycles = run.n_cycles
     if getattr(trace, "repeats", ()):
         notes = tuple(
             f"ticks {int(trace.ticks[r]) + 1}..{int(trace.ticks[r]) + per * m}: {m} periods of {per} ticks proved "
@@ -498,7 +538,7 @@ def validate(
             ordered = [replace(c, detail=c.detail + plus)
                        if c.passed and c.name in ("segment_ends", "closure", "phase", "loop_seam", "foot_path") else c
                        for c in ordered]
-    return Report(all(c.passed for c in ordered), ordered, skipped, t0, n_cycles, notes)
+    return Report(all(c.passed for c in ordered), ordered, run.skipped, run.t0, n_cycles, notes)
 
 
 def _row_text(table: "PulseTable", r: int) -> str:
