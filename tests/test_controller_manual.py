@@ -506,3 +506,15 @@ def test_fe_is_read_only():
     with pytest.raises(BasicError) as e:
         run("FE = 1\n")
     assert "read-only" in e.value.message
+
+
+def test_op_of_one_value_sets_the_outputs_from_its_bits():
+    """p.152: OP([ionum], value): without ionum, outputs 0-31 by the bits of value (here the 12 there are)."""
+    _, tr = run("OP($A05)\n? OP(0, 11), OP(0), OP(1)\n")
+    assert tr.console == [f"{0xA05}\t1\t0"]
+
+
+def test_move_op_of_one_value_sets_the_outputs_from_the_buffer():
+    """p.55: MOVE_OP([ionum], value) takes the grammar of OP."""
+    _, tr = run("BASE(0)\nMOVE(1)\nMOVE_OP(6)\nWAIT IDLE\n? OP(0, 3)\n")
+    assert tr.console == ["6"]

@@ -158,9 +158,10 @@ class MemoryMixin:
 
     def _set_op_bits(self, vals: tuple) -> None:
         """``OP(first, last, value[, mask])``: outputs first..last from the bits of ``value`` (bit 0 is
-        ``first``), only where ``mask`` has a 1 when it is given [manual p.152]."""
-        r = io_range("OP", self.n_outputs, vals[:2])
-        value = int(vals[2])
+        ``first``), only where ``mask`` has a 1 when it is given; ``OP(value)``: outputs 0-31 (or fewer)
+        [manual p.152]."""
+        r = io_range("OP", self.n_outputs, vals[:2] if len(vals) > 1 else ())
+        value = int(vals[2] if len(vals) > 1 else vals[0])
         mask = int(vals[3]) if len(vals) > 3 else -1
         for k, i in enumerate(r):
             if mask >> k & 1:
@@ -173,11 +174,11 @@ class MemoryMixin:
             j = int(vals[0])
             if not 0 <= j < self.n_outputs:
                 raise BasicRuntimeError(f"MOVE_OP({j}) out of range 0..{self.n_outputs - 1}")
-        else:
+        elif len(vals) > 2:
             io_range("MOVE_OP", self.n_outputs, vals[:2])
 
     def _apply_op_values(self, vals: tuple) -> None:
-        """Set the outputs of a MOVE_OP (``(n, v)`` or ``(first, last, value[, mask])``) as OP does."""
+        """Set the outputs of a MOVE_OP (``(n, v)``, ``(value,)`` or ``(first, last, value[, mask])``) as OP does."""
         if len(vals) == 2:
             self._set_op(vals[0], vals[1])
         else:

@@ -288,7 +288,7 @@ COMMANDS: dict[str, tuple[int, int, bool]] = {
     "MOVE_DELAY": (1, 1, True),
     "BASE": (1, 64, False),
     "DELAY": (1, 1, False),
-    "OP": (2, 4, False),
+    "OP": (1, 4, False),
     "RAPIDSTOP": (0, 1, False),
     "CANCEL": (0, 1, True),
     "DATUM": (1, 2, True),
@@ -313,7 +313,7 @@ COMMANDS: dict[str, tuple[int, int, bool]] = {
     # controller [manual p.53-55, p.151, p.175, p.186]
     "MOVE_PAUSE": (0, 1, True),  # MOVE_PAUSE(mode) AXIS(n), MOVE_RESUME AXIS(n): as the vendor's PC library sends them
     "MOVE_RESUME": (0, 0, True),
-    "MOVE_OP": (2, 4, False),
+    "MOVE_OP": (1, 4, False),
     "IN_SCAN": (1, 2, False),
     "TIMER_START": (2, 2, False),
     "TIMER_STOP": (1, 1, False),
