@@ -37,7 +37,7 @@ from ctypes import (POINTER, byref, c_bool, c_char_p, c_int32, c_uint8, c_uint16
                     create_string_buffer)
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, TypeVar
 
 from codegen.errors import ZmcGaitError
 
@@ -326,21 +326,36 @@ def _path_bytes(path: str, windows: bool) -> bytes:
                            "code page: move the program to a plain ASCII path", "not called") from None
 
 
-class Connection:
-    """An open controller handle. Use as a context manager (``ZMC_Close`` on exit)."""
+_H = TypeVar("_H", bound="HandleNotes")
 
-    def __init__(self, lib: ZmotionLibrary, handle: c_void_p, name: str) -> None:
-        self.z, self.lib, self.h, self.name = lib, lib.lib, handle, name
+
+class HandleNotes:
+    """What either side of an open connection notes about it (the child's :class:`Connection`,
+    the parent's :class:`hil.zmotion.session.RemoteConnection`); a context manager that closes."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
         self.closed_with: str | None = None  #: why ZMC_Close could not be called, if it could not
         self.timeout_note: str | None = None  #: why ZMC_SetTimeOut did not take, if it did not
         self.resume_error: str | None = None  #: what ZMC_Resume answered after the download, if it refused
         self.stale_lines = 0  #: earlier-run lines read away between a ROM download and ZMC_Resume
 
-    def __enter__(self) -> "Connection":
+    def close(self) -> None:  # pragma: no cover - each side closes its own way
+        raise NotImplementedError
+
+    def __enter__(self: _H) -> _H:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class Connection(HandleNotes):
+    """An open controller handle. Use as a context manager (``ZMC_Close`` on exit)."""
+
+    def __init__(self, lib: ZmotionLibrary, handle: c_void_p, name: str) -> None:
+        super().__init__(name)
+        self.z, self.lib, self.h = lib, lib.lib, handle
 
     def _call(self, name: str, *args: Any) -> Any:
         if self.h is None:

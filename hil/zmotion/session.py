@@ -38,7 +38,7 @@ from typing import Any
 from codegen.errors import ZmcGaitError
 
 from . import wire
-from .binding import LibraryLocation, LibraryMissingError, ZmotionError, locate, short_text
+from .binding import HandleNotes, LibraryLocation, LibraryMissingError, ZmotionError, locate, short_text
 
 #: Wall seconds the child may take to start, load the library (its constructors, dlopen,
 #: ZMC_LinuxLibInit) and answer.
@@ -400,22 +400,13 @@ _CALL_NAMES = {"execute": "ZMC_Execute", "direct": "ZMC_DirectCommand", "read_me
                "set4x": "ZMC_Modbus_Set4x"}
 
 
-class RemoteConnection:
+class RemoteConnection(HandleNotes):
     """An open controller handle in the library's process. A context manager (``ZMC_Close``)."""
 
     def __init__(self, lib: RemoteLibrary, hid: int, name: str) -> None:
-        self.z, self.hid, self.name = lib, hid, name
+        super().__init__(name)
+        self.z, self.hid = lib, hid
         self.open = True
-        self.closed_with: str | None = None  #: why ZMC_Close could not be called, if it could not
-        self.timeout_note: str | None = None  #: why ZMC_SetTimeOut did not take, if it did not
-        self.resume_error: str | None = None  #: what ZMC_Resume answered after the download, if it refused
-        self.stale_lines = 0  #: earlier-run lines read away between a ROM download and ZMC_Resume
-
-    def __enter__(self) -> "RemoteConnection":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def _call(self, method: str, *args: Any, limit: float | None = None, call: str | None = None) -> Any:
         call = call or _CALL_NAMES[method]
