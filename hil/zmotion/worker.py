@@ -170,7 +170,20 @@ def _private_pipes() -> tuple[BinaryIO, BinaryIO]:
     os.close(null)
     os.dup2(2, 1)
     sys.stdout = sys.stderr
+    if sys.platform.startswith("win"):  # a DLL may write to the Win32 handle, not the C descriptor
+        _point_win32_stdout_at_stderr()
     return os.fdopen(req, "rb", buffering=0), os.fdopen(rep, "wb", buffering=0)
+
+
+def _point_win32_stdout_at_stderr() -> None:
+    """Windows: STD_OUTPUT_HANDLE := the handle of descriptor 2 (untested here: no Windows CI)."""
+    import ctypes
+    import msvcrt  # type: ignore[import-not-found]
+
+    try:
+        ctypes.windll.kernel32.SetStdHandle(-11, msvcrt.get_osfhandle(2))  # type: ignore[attr-defined]
+    except (OSError, AttributeError):
+        pass
 
 
 def main() -> None:
