@@ -22,7 +22,6 @@ Every input goes through :func:`codegen.fileio.read_bytes` (regular files only, 
 
 from __future__ import annotations
 
-import configparser
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -154,6 +153,8 @@ def read_zpj(path: str | Path) -> Project:
     """
     path = Path(path)
     text, _enc = decode_source(read_bytes(path, "project", MAX_ZPJ_BYTES), str(path), "project")
+    import configparser  # here: only a .zpj needs it (hil sim of .bas files starts without it)
+
     cp = configparser.ConfigParser(interpolation=None, strict=False, delimiters=("=",),
                                    comment_prefixes=(";", "#", "'"), inline_comment_prefixes=(";",),
                                    allow_no_value=True)
