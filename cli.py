@@ -404,14 +404,18 @@ def hil_group() -> None:
     """Replay programs hardware-in-the-loop."""
 
 
+live_option = click.option(
+    "--live", "live_addr", metavar="[HOST:]PORT", default=None,
+    help="Show the run in the browser while it runs: a local page at HOST:PORT (HOST defaults to "
+         "127.0.0.1; port 0 picks a free one; the URL is printed on stderr). Needs the live extra: "
+         "pip install -e \".[live]\".")
+
+
 def live_options(f: Callable) -> Callable:
-    """--live and --hold (hil sim, hil serial, sim serve)."""
+    """--live and --hold (hil sim, hil serial)."""
     f = click.option("--hold", is_flag=True,
                      help="With --live: after the run keep the page, with the final report, until Ctrl-C.")(f)
-    return click.option("--live", "live_addr", metavar="[HOST:]PORT", default=None,
-                        help="Show the run in the browser while it runs: a local page at HOST:PORT "
-                             "(HOST defaults to 127.0.0.1; port 0 picks a free one; the URL is printed on "
-                             "stderr). Needs the live extra: pip install -e \".[live]\".")(f)
+    return live_option(f)
 
 
 def open_live(addr: str | None) -> Any:
@@ -427,6 +431,16 @@ def open_live(addr: str | None) -> Any:
     session = LiveSession(*parse_address(addr))
     click.echo(f"live view: {session.start()}", err=True)
     return session
+
+
+def serve_live(addr: str | None, server: Any, robot: Any) -> Any:
+    """sim serve --live: a poller showing the served controller (None without --live)."""
+    session = open_live(addr)
+    if session is None:
+        return None
+    from hil.live.poller import ServedPoller
+
+    return ServedPoller(session, server, robot).start()
 
 
 @contextlib.contextmanager
@@ -706,9 +720,10 @@ def _modbus_endpoint(port: str | None, ip: str | None) -> dict[str, Any]:
     return {"host": host, "port": int(p) if p else 502}
 
 
-def _finish_serial_report(rep: Any, report_file: Path | None, quiet: bool, summary: Callable[[], str]) -> None:
+def _finish_serial_report(rep: Any, report_file: Path | None, quiet: bool, summary: Callable[[], str],
+                          live: Any = None, hold: bool = False) -> None:
     """The end of every `hil serial` route: write the JSON report, print each check and
-    the summary line (unless quiet), and fail (exit 1) naming the failed checks."""
+    the summary line (unless quiet), show it on the live page, and fail (exit 1) naming the failed checks."""
     from codegen.errors import ValidationFailed
     from codegen.fileio import atomic_write
 
@@ -719,6 +734,7 @@ def _finish_serial_report(rep: Any, report_file: Path | None, quiet: bool, summa
         for c in rep.checks:
             click.echo(f"{'pass' if c.passed else 'FAIL'}  {c.name}: {c.detail}")
         click.echo(summary())
+    finish_live(live, rep, hold)
     if not rep.passed:
         failed = [c.name for c in rep.checks if not c.passed]
         raise ValidationFailed(f"{len(failed)} check(s) failed: {', '.join(failed)}")
@@ -905,10 +921,11 @@ def sim_group() -> None:
 @click.option("--missing-drive", "missing_drives", type=bounded_int(0, 31), multiple=True,
               help="EtherCAT node index (0..31, scan order) that does not answer the bus scan; repeatable.")
 @_keeps_previous_program_on_interrupt
+@live_option
 def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str | None, speed: float,
               program: Path | None, run_program: bool, modbus: bool, modbus_tcp: int | None, address: int,
               robot_file: Path | None, missing_drives: tuple[int, ...] = (),
-              zmotion_eth: str | None = None) -> None:
+              zmotion_eth: str | None = None, live_addr: str | None = None) -> None:
     """Serve the simulated controller (ZGL/1 and Modbus RTU, and with --modbus-tcp Modbus TCP,
     with --zmotion-eth Zmotion's Ethernet protocol) until interrupted.
 
@@ -922,8 +939,9 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
     from hil.link.faults import FaultConfig
     from hil.link.server import LinkServer, PtyServer, TcpServer, default_player
 
+    robot = load_robot(robot_file)
     try:
-        ctl = controller_for(load_robot(robot_file), missing_drives=missing_drives)
+        ctl = controller_for(robot, missing_drives=missing_drives)
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
 
@@ -967,6 +985,7 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
                f"{', baud ' + str(baud) if baud else ', unpaced'}{', faults ' + faults if faults else ''}); "
                "Ctrl-C to stop", err=True)
     sys.stdout.flush()
+    poller = serve_live(live_addr, server, robot)
     interrupted = False
     try:
         while ep._thread is not None and ep._thread.is_alive() and (mtcp is None or mtcp.alive) \
@@ -975,6 +994,9 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        if poller is not None:
+            poller.stop()
+            poller.session.close()
         ep.stop()
         if mtcp is not None:
             mtcp.stop()
@@ -1015,11 +1037,12 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
 @click.option("--progress/--no-progress", "show_progress", default=None,
               help="Show the sampling progress (samples, controller time, worst deviation so far) on "
                    "stderr. Default: on a terminal only.")
+@live_options
 @_keeps_previous_program_on_interrupt
 def serial_command(program: Path, port: str | None, via: str | None, ip: str | None, unit: int,
                    zmotion_lib: Path | None, baud: int | None, pulses: Path | None, seconds: float,
                    robot_file: Path | None, tolerance: float, report_file: Path | None, quiet: bool,
-                   show_progress: bool | None = None) -> None:
+                   show_progress: bool | None = None, live_addr: str | None = None, hold: bool = False) -> None:
     """Upload PROGRAM, run it, sample ?*DPOS while it runs and validate against the pulse table.
 
     \b
@@ -1036,30 +1059,39 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
 
     robot = load_robot(robot_file) if robot_file else None
     via = via or "zgl"
+    if via in ("zmotion", "modbus") and pulses is not None:
+        raise click.UsageError(f"--via {via} reads NAME.pulses.csv beside PROGRAM (its bundle); drop --pulses")
+    live = open_live(live_addr)
+    view = None
+    if live is not None:
+        from hil.live.poller import link_view
+
+        with closing_live(live):
+            view = link_view(live, program, pulses, robot, f"hil serial --via {via}")
     if via in ("zmotion", "modbus"):
         from hil.link import watch
 
-        if pulses is not None:
-            raise click.UsageError(f"--via {via} reads NAME.pulses.csv beside PROGRAM (its bundle); drop --pulses")
         bar = _Steps(not quiet)
+        sampled = None if view is None else (lambda tick, row, replayed: view.sample(tick, row, replayed, via))
         try:
             if via == "zmotion":
                 from hil.zmotion.session import load as load_zmotion
                 from hil.zmotion.upload import target_from_options
 
                 target = target_from_options(port, ip, baud)
-                with load_zmotion(zmotion_lib) as lib:  # in its own supervised process
-                    rep = watch.serial_via_zmotion(program, target, lib=lib, robot=robot,
-                                                   seconds=seconds, tolerance=tolerance, progress=bar)
+                with closing_live(live), load_zmotion(zmotion_lib) as lib:  # in its own supervised process
+                    rep = watch.serial_via_zmotion(program, target, lib=lib, robot=robot, seconds=seconds,
+                                                   tolerance=tolerance, progress=bar, on_sample=sampled)
             else:
                 ep = _modbus_endpoint(port, ip)
                 if baud is None:
                     baud = (robot or load_robot(None)).controller.baud
-                rep = watch.serial_via_modbus(program, **ep, baud=baud, unit=unit, robot=robot,
-                                              seconds=seconds, tolerance=tolerance)
+                with closing_live(live):
+                    rep = watch.serial_via_modbus(program, **ep, baud=baud, unit=unit, robot=robot,
+                                                  seconds=seconds, tolerance=tolerance, on_sample=sampled)
         finally:
             bar.close()
-        _finish_serial_report(rep, report_file, quiet, lambda: watch.summary_line(rep))
+        _finish_serial_report(rep, report_file, quiet, lambda: watch.summary_line(rep), live, hold)
         return
     if port is None:
         raise click.UsageError("missing option '--port'")
@@ -1068,9 +1100,18 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
     baud = baud or 115200
     bar = _Bar("upload", not quiet)
     line = _SampleLine((sys.stderr.isatty() if show_progress is None else show_progress) and not quiet, bar)
+
+    def on_sample(p: Any) -> None:
+        if line.enabled:
+            line(p)
+        if view is not None:
+            view.sample(p.tick, p.dpos, p.replayed, "zgl")
+
     try:
-        rep = replay_serial(program, port, pulses=pulses, seconds=seconds, baud=baud, robot=robot,
-                            tolerance=tolerance, progress=bar, on_sample=line if line.enabled else None)
+        with closing_live(live):
+            rep = replay_serial(program, port, pulses=pulses, seconds=seconds, baud=baud, robot=robot,
+                                tolerance=tolerance, progress=bar,
+                                on_sample=on_sample if line.enabled or view is not None else None)
     finally:
         bar.close()
         line.close()
@@ -1081,7 +1122,7 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
                 f"mean {t['mean_ticks_between_samples'] or 0:.1f} ticks apart; "
                 f"samples aligned by controller tick (tolerance {tolerance:g} pulses)")
 
-    _finish_serial_report(rep, report_file, quiet, summary)
+    _finish_serial_report(rep, report_file, quiet, summary, live, hold)
 
 # ----------------------------------------------------------------------------- physics
 # (MuJoCo check: see codegen.physics)
@@ -1198,9 +1239,11 @@ def _apply_params_file(params_file: Path | None, kw: dict[str, Any], kind: str) 
 @main.command()
 @click.option("--trajectory", "kind", type=click.Choice(["quintic", "cycloid", "cubic"]), default="quintic",
               show_default=True, help="Trajectory whose parameters are searched.")
-@click.option("--objective", "objectives", default="slip", show_default=True,
-              help="Comma-separated objectives, all minimised: slip, net_slip, shortfall, energy, roll, pitch, "
-                   "fell. One = single objective (TPE); several = a Pareto front (NSGA-II).")
+@click.option("--objective", "objectives", default="total_slip", show_default=True,
+              help="Comma-separated objectives, all minimised: total_slip (stance + swing sliding), slip (stance "
+                   "only), net_slip, shortfall, energy, roll, pitch, fell. One = single objective (TPE); several = "
+                   "a Pareto front (NSGA-II), e.g. total_slip,energy. Every trial must also walk as planned (the "
+                   "gait-validity gate).")
 @click.option("--trials", type=bounded_int(1, 100_000), default=50, show_default=True,
               help="Finished trials the study should have (running again resumes up to this many).")
 @click.option("--workers", type=bounded_int(1, 64), default=1, show_default=True,

@@ -53,7 +53,8 @@ from .trajectory import TrajectoryParams, make
 
 #: The objectives: name -> (PhysicsResult field or None, description).  All are minimised.
 OBJECTIVES: dict[str, tuple[str, str]] = {
-    "slip": ("mean_slip_mm_per_step", "path slip per step, mm"),
+    "total_slip": ("total_slip_mm_per_step", "stance + swing sliding per foot and step, mm"),
+    "slip": ("mean_slip_mm_per_step", "stance path slip per step, mm (rewards feet that shuffle in swing)"),
     "net_slip": ("mean_net_slip_mm_per_step", "net slip per step, mm"),
     "shortfall": ("shortfall", "1 - displacement / rolling no-slip prediction"),
     "energy": ("cost_of_transport", "cost of transport, mechanical |tau·qdot| / (m g d)"),
@@ -61,6 +62,26 @@ OBJECTIVES: dict[str, tuple[str, str]] = {
     "pitch": ("peak_pitch_deg", "peak |pitch|, deg"),
     "fell": ("fell", "1 if the robot fell, else 0"),
 }
+
+#: Constraints every trial must meet (Optuna ``constraints_func``, feasible when <= 0): the walk did not fall,
+#: and it walks as planned (issue 19's gait-validity gate; graded so the sampler learns how far off it is).
+CONSTRAINTS: tuple[str, ...] = ("fell", "gate")
+
+
+def gate_violation(result: Any) -> float:
+    """How far a walk misses the gait-validity gate, >= 0 (0: walks as planned).
+
+    The larger of the worst leg's mid-swing load above the allowed fraction and its
+    clearance shortfall as a fraction of the lift; 1 when the walk fell or has no complete swing.
+    """
+    from . import physics as phys
+
+    if result.valid:
+        return 0.0
+    load = result.worst_mid_swing_load - phys.GATE_MID_SWING_LOAD
+    short = (phys.GATE_CLEARANCE_FRACTION * result.lift_mm - result.worst_apex_clearance_mm) / max(result.lift_mm, 1e-9)
+    graded = max(load, short)
+    return float(graded) if math.isfinite(graded) and graded > 0 else 1.0
 
 #: Free parameters and their default search bounds (mm, s, mm/s²) per trajectory kind.
 DEFAULT_BOUNDS: dict[str, dict[str, tuple[float, float]]] = {
@@ -89,7 +110,7 @@ class StudyConfig:
     """Everything that defines a study (stored with it; a resumed study must match)."""
 
     trajectory: str = "quintic"
-    objectives: tuple[str, ...] = ("slip",)
+    objectives: tuple[str, ...] = ("total_slip",)  #: issue 19: all the sliding (the CLI adds energy)
     terrains: tuple[str, ...] = ("flat",)
     aggregate: str = "worst"
     seconds: float = 4.0
@@ -136,8 +157,10 @@ class StudyConfig:
         return space
 
     def base_params(self, robot: Robot) -> TrajectoryParams:
-        """The starting point: the paper's parameters (gait's duty), with :attr:`base` laid over them."""
-        values = {"duty": get_gait(self.gait).duty, **dict(self.base)}
+        """The starting point: the paper's parameters (the robot's duty for the gait), with :attr:`base` over them."""
+        from .gait import default_duty
+
+        values = {"duty": default_duty(robot, get_gait(self.gait)), **dict(self.base)}
         return TrajectoryParams(h1=robot.leg.h1, **values)
 
     def to_json(self) -> dict[str, Any]:
@@ -236,11 +259,13 @@ def check_candidate(robot: Robot, kind: str, params: TrajectoryParams, gait: Gai
 
 
 def measures(result: Any) -> dict[str, float]:
-    """The objective measures of one physics result (``fell`` as 0/1; non-finite -> :data:`PENALTY`)."""
+    """The objective measures of one physics result (``fell`` as 0/1; non-finite -> :data:`PENALTY`),
+    and ``gate`` (:func:`gate_violation`)."""
     out = {}
     for name, (attr, _) in OBJECTIVES.items():
         v = float(getattr(result, attr))
         out[name] = v if math.isfinite(v) else PENALTY
+    out["gate"] = gate_violation(result)
     return out
 
 
@@ -253,27 +278,34 @@ def aggregate(per_terrain: list[dict[str, float]], how: str) -> dict[str, float]
 
 
 def simulate_candidate(robot: Robot, config: StudyConfig, kind: str, params: TrajectoryParams,
-                       threads: int = 1) -> list[dict[str, float]]:
-    """Walk ``params`` once per terrain of ``config``; the measures per terrain."""
+                       threads: int = 1) -> tuple[list[dict[str, float]], list[str]]:
+    """Walk ``params`` once per terrain of ``config``: the measures per terrain, and why a walk does
+    not walk as planned (``TERRAIN: reason``; empty when every walk does)."""
     from . import physics as phys
 
     gait = get_gait(config.gait)
     plan = phys.plan_walk(robot, kind, params, gait, config.seconds, dt=config.dt)
-    out = []
-    for terrain in config.terrain_models:
+    out, reasons = [], []
+    for spec, terrain in zip(config.terrains, config.terrain_models):
         opts = phys.PhysicsOptions(drive=config.drive, terrain=terrain)
         (res,) = phys.walk_plans(robot, [plan], None, threads=threads, options=opts)
         out.append(measures(res))
-    return out
+        reasons += [f"{spec}: {r}" for r in res.invalid_reasons]
+    return out, reasons
 
 
 def evaluate(robot: Robot, config: StudyConfig, kind: str, params: TrajectoryParams) -> dict[str, Any]:
-    """Check then (if feasible) simulate one candidate: ``{"feasible", "reason", "measures", "per_terrain"}``."""
+    """Check then (if feasible) simulate one candidate: ``{"feasible", "reason", "measures", "per_terrain",
+    "valid", "walk_reason"}``.  ``valid``: every walk walks as planned (the gate is the worst over terrains)."""
     feas = check_candidate(robot, kind, params, get_gait(config.gait), config.dt)
     if not feas.ok:
-        return {"feasible": False, "reason": feas.reason, "measures": None, "per_terrain": None}
-    per = simulate_candidate(robot, config, kind, params)
-    return {"feasible": True, "reason": "", "measures": aggregate(per, config.aggregate), "per_terrain": per}
+        return {"feasible": False, "reason": feas.reason, "measures": None, "per_terrain": None,
+                "valid": False, "walk_reason": ""}
+    per, reasons = simulate_candidate(robot, config, kind, params)
+    agg = aggregate(per, config.aggregate)
+    agg["gate"] = max(m["gate"] for m in per)  # a constraint holds on every terrain, whatever the aggregate
+    return {"feasible": True, "reason": "", "measures": agg, "per_terrain": per,
+            "valid": not reasons, "walk_reason": "; ".join(reasons)}
 
 
 # ----------------------------------------------------------------------------- storage and study
@@ -314,7 +346,8 @@ def _has_set_constraint() -> bool:
 
 
 def _constraints(trial: Any) -> list[float]:
-    return [float(trial_info(trial).get("fell", 0.0))]
+    info = trial_info(trial)
+    return [float(info.get("fell", 0.0)), float((info.get("measures") or {}).get("gate", 0.0))]
 
 
 def trial_info(trial: Any) -> dict[str, Any]:
@@ -401,9 +434,12 @@ def _objective(robot: Robot, config: StudyConfig) -> Callable[[Any], Any]:
             trial.set_user_attr("eval", {**info, "feasible": False, "reason": result["reason"]})
             raise optuna.TrialPruned(result["reason"])
         trial.set_user_attr("eval", {**info, "feasible": True, "reason": "", "measures": result["measures"],
-                                     "per_terrain": result["per_terrain"], "fell": result["measures"]["fell"]})
+                                     "per_terrain": result["per_terrain"], "fell": result["measures"]["fell"],
+                                     "valid": result["valid"], "walk_reason": result["walk_reason"]})
         if _has_set_constraint() and "fell" not in config.objectives:
-            trial.set_constraint("fell", float(result["measures"]["fell"]))  # feasible when <= 0
+            # feasible when <= 0: did not fall, and walks as planned (an invalid walk is infeasible, with its reason)
+            trial.set_constraint("fell", float(result["measures"]["fell"]))
+            trial.set_constraint("gate", float(result["measures"]["gate"]))
         vals = [result["measures"][o] for o in config.objectives]
         return vals[0] if len(vals) == 1 else vals
 
@@ -554,7 +590,9 @@ def completed(study: Any) -> list[Any]:
 
 
 def _feasible_ok(t: Any, config: StudyConfig) -> bool:
-    return "fell" in config.objectives or not trial_info(t).get("fell", 0.0)
+    """A completed trial counts: it did not fall (unless ``fell`` is an objective) and walks as planned."""
+    info = trial_info(t)
+    return ("fell" in config.objectives or not info.get("fell", 0.0)) and info.get("valid", True)
 
 
 def best_trials(study: Any, config: StudyConfig) -> list[Any]:
@@ -634,7 +672,8 @@ def baselines(robot: Robot, config: StudyConfig, study: Any | None = None) -> di
     out = {}
     for kind in ("quintic", "cycloid", "cubic"):
         r = evaluate(robot, config, kind, base)
-        out[kind] = {"feasible": r["feasible"], "reason": r["reason"], "measures": r["measures"]}
+        out[kind] = {"feasible": r["feasible"], "reason": r["reason"], "measures": r["measures"],
+                     "valid": r["valid"], "walk_reason": r["walk_reason"]}
     if study is not None:
         study.set_user_attr("baselines", out)
     return out
@@ -650,6 +689,8 @@ def report_json(study: Any, config: StudyConfig, robot: Robot) -> str:
             "state": t.state.name,
             "feasible": info.get("feasible"),
             "reason": info.get("reason", ""),
+            "valid": info.get("valid"),
+            "walk_reason": info.get("walk_reason", ""),
             "start": info["start"],
             "params": info.get("params", t.params),
             "values": list(t.values) if t.values is not None else None,
@@ -664,6 +705,7 @@ def report_json(study: Any, config: StudyConfig, robot: Robot) -> str:
         "objectives": list(config.objectives),
         "trials": trials,
         "best": [t.number for t in best],
+        "best_on_bounds": best_on_bounds(study, config),
         "improvement": improvement(study, config),
         "baselines": baselines(robot, config, study),
     }
@@ -790,15 +832,47 @@ def plot_study(study: Any, config: StudyConfig, robot: Robot, path: Path) -> Non
     atomic_write(Path(path), plots.figure_bytes(fig, fmt))
 
 
+ON_BOUND_FRACTION = 0.02  #: a parameter within this fraction of its range from a bound is "on the bound"
+
+
+def on_bounds(params: dict[str, float], space: dict[str, tuple[float, float]]) -> list[str]:
+    """The searched parameters of ``params`` that lie on a bound of ``space``: ``NAME=V (lower bound LO)``."""
+    out = []
+    for name, (lo, hi) in space.items():
+        v = params.get(name)
+        if v is None or hi <= lo:
+            continue
+        tol = ON_BOUND_FRACTION * (hi - lo)
+        if v - lo <= tol:
+            out.append(f"{name}={v:.4g} (lower bound {lo:g})")
+        elif hi - v <= tol:
+            out.append(f"{name}={v:.4g} (upper bound {hi:g})")
+    return out
+
+
+def best_on_bounds(study: Any, config: StudyConfig) -> list[str]:
+    """:func:`on_bounds` of :func:`pick_best` (empty when there is no best)."""
+    b = pick_best(study, config)
+    return [] if b is None else on_bounds(trial_info(b).get("params", {}), config.search_space())
+
+
 def summary_lines(study: Any, config: StudyConfig) -> list[str]:
-    """A few lines for the end of a run: trials, infeasible, fallen, best, improvement."""
+    """A few lines for the end of a run: trials, infeasible, fallen, not walking as planned, best, bounds,
+    improvement."""
     from optuna.trial import TrialState
 
     all_t = study.get_trials(deepcopy=False)
     pruned = sum(t.state == TrialState.PRUNED for t in all_t)
-    fell = sum(bool(trial_info(t).get("fell")) for t in all_t if t.state == TrialState.COMPLETE)
-    lines = [f"study {study.study_name}: {len(all_t)} trials, {pruned} infeasible (not simulated), {fell} fell",
-             f"best: {best_text(study, config)}", improvement(study, config)]
+    done = [t for t in all_t if t.state == TrialState.COMPLETE]
+    fell = sum(bool(trial_info(t).get("fell")) for t in done)
+    invalid = sum(not trial_info(t).get("valid", True) for t in done)
+    lines = [f"study {study.study_name}: {len(all_t)} trials, {pruned} infeasible (not simulated), {fell} fell, "
+             f"{invalid} did not walk as planned (infeasible)",
+             f"best: {best_text(study, config)}"]
+    edge = best_on_bounds(study, config)
+    if edge:
+        lines.append("the best lies on the search bound(s): " + ", ".join(edge) + " -- widen them to know more")
+    lines.append(improvement(study, config))
     return lines
 
 

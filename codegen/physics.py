@@ -150,9 +150,9 @@ class PhysicsOptions:
             h = float(self.timestep_s)
             if not (math.isfinite(h) and MIN_TIMESTEP_S <= h <= 0.01):
                 raise ParameterError(f"physics time step must be in [{MIN_TIMESTEP_S:g}, 0.01] s, got {self.timestep_s!r}")
+            r = replace(r, physics=replace(r.physics, timestep_s=h))
         if self.body not in BODY_MODES:
             raise ParameterError(f"body must be one of {', '.join(BODY_MODES)}, got {self.body!r}")
-            r = replace(r, physics=replace(r.physics, timestep_s=h))
         return r
 
 
@@ -160,7 +160,9 @@ class PhysicsOptions:
 BODY_MODES: tuple[str, ...] = ("free", "level-rig")
 MIN_TIMESTEP_S = 1e-5  #: the finest physics step accepted (convergence checks against h/4 .. h/25)
 DEFAULT_OPTIONS = PhysicsOptions()
-CONVERGED_TIMESTEP_S = 0.00025  #: the convergence study's time step (halving it changes the figures < 5 %)
+#: the convergence study's time step (issue 19): against a quarter of it (15.6 µs) displacement moves < 1 % and
+#: total slip per step < 5 % on the default trot; 0.25 ms (the step before) was 10-19 % off in total slip
+CONVERGED_TIMESTEP_S = 0.0000625
 
 
 # ----------------------------------------------------------------------------- commands

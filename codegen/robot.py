@@ -190,8 +190,8 @@ class Physics:
     kv: float = 50.0  #: damping, N·m·s/rad
     torque_limit_nm: float = 120.0
     friction: float = 0.8
-    #: chosen by the convergence study (codegen.physics.CONVERGED_TIMESTEP_S: halving it changes the figures < 5 %)
-    timestep_s: float = 0.00025
+    #: chosen by the convergence study (codegen.physics.CONVERGED_TIMESTEP_S: a quarter of it changes the figures < 5 %)
+    timestep_s: float = 0.0000625
     link_radius_mm: float = 20.0  #: radius of the thigh and shank capsules (inertia only)
     armature_kgm2: float = 0.01  #: reflected rotor inertia of each joint drive, kg·m²
 

@@ -37,7 +37,7 @@ def test_physics_table_lists_the_assumptions_and_reports_progress_on_stderr():
 
 def test_physics_plot_writes_a_png(tmp_path):
     out = tmp_path / "walk.png"
-    r = invoke("physics", "--trajectory", "all", "--seconds", "1", "--plot", out)
+    r = invoke("physics", "--trajectory", "all", "--seconds", "1", "--plot", out, "--timestep", "0.00025")
     assert r.exit_code == 0, r.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -62,7 +62,8 @@ def test_physics_drive_and_terrain_options_reach_the_model():
 
 
 def test_physics_perturb_states_each_measure_as_a_range_over_the_declared_runs():
-    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--perturb")
+    # a coarse step: this checks the report's form, not the physics (21 walks)
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--perturb", "--timestep", "0.00025")
     assert r.exit_code == 0, r.output
     n = len(phys.PERTURBATIONS)
     assert f"{n} declared perturbations" in r.stdout and "total slip per step, mm" in r.stdout
@@ -74,8 +75,20 @@ def test_physics_rejects_an_unknown_terrain_in_one_line(cli_run):
     assert res.returncode == 2 and "terrain" in res.stderr and "Traceback" not in res.stderr
 
 
+def test_physics_timestep_option_reaches_the_model():
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--timestep", "0.0002", "--format", "json")
+    d = json.loads(r.stdout)[0]
+    assert d["timestep_s"] == 0.0002 and d["assumptions"]["physics.timestep_s"] == 0.0002
+
+
+def test_physics_timestep_below_1e_5_is_refused_in_one_line(cli_run):
+    res = cli_run("physics", "--seconds", "1", "--timestep", "5e-6")
+    assert res.returncode == 2 and "--timestep" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
 def test_physics_perturb_json_has_every_run_and_the_spread():
-    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--perturb", "--format", "json")
+    r = invoke("physics", "--trajectory", "cubic", "--seconds", "1", "--perturb", "--format", "json",
+               "--timestep", "0.00025")
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
     assert len(doc["runs"]) == len(phys.PERTURBATIONS) and doc["runs"]["friction 0.6"][0]["friction"] == 0.6

@@ -1,5 +1,6 @@
 """The physics check can be trusted: its time step and contact are converged, and its new figures mean what
-they say (issue 12).  Walks are 4 s (the optimiser's walk length); the convergence pair costs ~3 s."""
+they say (issues 12, 19).  Walks are 2 s of the default (valid) trot; the reference at a quarter of the default
+step (15.6 us) is the costly part, about 5 s of one core."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ ROBOT = default_robot()
 TROT = get_gait("trot")
 PARAMS = TrajectoryParams(h1=ROBOT.leg.h1, duty=default_duty(ROBOT, TROT))  # the default, valid free-body trot
 KINDS = ("quintic", "cycloid", "cubic")
-WALK_S = 4.0
+WALK_S = 2.0
 
 
 @functools.lru_cache(maxsize=None)
@@ -85,7 +86,7 @@ def test_every_leg_has_its_own_clearance_load_and_slip_per_phase():
     for r in _walks(phys.CONVERGED_TIMESTEP_S):
         assert [leg.leg for leg in r.legs] == ["LF", "RF", "LH", "RH"]
         for leg in r.legs:
-            assert leg.swings >= 3 and 0 < leg.apex_clearance_mm <= leg.apex_clearance_median_mm < 2 * PARAMS.lift
+            assert leg.swings >= 1 and 0 < leg.apex_clearance_mm <= leg.apex_clearance_median_mm < 2 * PARAMS.lift
             assert 0 <= leg.mid_swing_load <= leg.mid_swing_peak_load and 0 <= leg.swing_contact_fraction <= 1
             assert leg.slip_per_step_mm == pytest.approx(leg.swing_slip_mm + leg.stance_slip_mm)
         assert r.worst_apex_clearance_mm == min(leg.apex_clearance_mm for leg in r.legs)

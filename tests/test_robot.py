@@ -140,3 +140,45 @@ def test_a_rewired_robot_file_loads_back_equal(tmp_path):
 def test_malformed_wiring_names_the_key_and_what_is_allowed(data, message):
     with pytest.raises(RobotFileError, match="^" + message.replace(".", r"\.").replace("(", r"\(")):
         robot_from_dict(data)
+
+
+# ----------------------------------------------------------------------------- issue 19: balance and drive
+
+
+def test_centre_of_mass_inertia_placement_and_motor_limits_are_assumed_settings_that_round_trip():
+    from codegen.robot import default_robot
+
+    r = default_robot()
+    for key in ("body.com_x_mm", "body.com_z_mm", "body.ixx_kgm2", "body.iyy_kgm2", "body.izz_kgm2",
+                "motors.pullout_torque_nm", "motors.corner_rpm", "motors.max_rpm"):
+        assert key in r.assumed
+    text = render_toml(r)
+    assert "[gait]" in text and "stance_centre_mm" in text and "trot_duty" in text
+    back = robot_from_dict(tomllib.loads(text.replace("com_x_mm             = 0.0", "com_x_mm             = 12.5")))
+    assert back.body.com_x_mm == 12.5 and back.gait == r.gait
+
+
+def test_default_body_inertia_is_the_uniform_box_of_the_body_mass():
+    from codegen.robot import default_robot
+
+    r = default_robot()
+    m = r.body.mass_kg - 4 * (r.physics.thigh_mass_kg + r.physics.shank_mass_kg)
+    length, width, height = r.body.length_mm / 1e3, r.body.width_mm / 1e3, r.body.height_mm / 1e3
+    assert r.body.ixx_kgm2 == pytest.approx(m / 12 * (width ** 2 + height ** 2))
+    assert r.body.iyy_kgm2 == pytest.approx(m / 12 * (length ** 2 + height ** 2))
+    assert r.body.izz_kgm2 == pytest.approx(m / 12 * (length ** 2 + width ** 2))
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"physics": {"com_offset_mm": 5.0}}, "physics.com_offset_mm is now body.com_x_mm"),
+        ({"motors": {"corner_rpm": 2000.0}}, "legs.LF.hip: corner_rpm (2000) must be < max_rpm (1500)"),
+        ({"gait": {"trot_duty": 1.0}}, "gait.trot_duty must be"),
+        ({"body": {"ixx_kgm2": 0.0}}, "body.ixx_kgm2 must be > 0"),
+        ({"gait": {"stride": 1.0}}, "unknown key gait.stride"),
+    ],
+)
+def test_bad_balance_and_drive_settings_name_the_key(data, message):
+    with pytest.raises(RobotFileError, match="^" + message.replace(".", r"\.").replace("(", r"\(").replace(")", r"\)")):
+        robot_from_dict(data)

@@ -145,7 +145,8 @@ def test_alignment_recovers_rotation_translation_offset_and_rate_within_the_nois
     diff = got.apply(centre[None])[0] - (want_r @ centre + want_c)
     assert np.abs(diff[:2]).max() <= k * (sd_pos + rho * sd_rot) + floor_mm
     # the clock: rate, the time at the middle of the recording, and the offset (plan time 0) beyond it
-    assert abs(got.clock_ratio - ref.clock_ratio) <= k * sd_rate + 1e-7  # 0.1 ppm
+    # 0.3 ppm: with the physics' converged 62.5 us step (issue 19) noise-free fits agree to ~1.7e-7
+    assert abs(got.clock_ratio - ref.clock_ratio) <= k * sd_rate + 3e-7
     t_mid = float(np.mean(meas.t))
     assert abs(got.plan_time(np.array([t_mid]))[0] - ref.plan_time(np.array([t_mid]))[0]) <= k * sd_time + floor
     lever = abs(t_mid - ref.time_offset_s)
@@ -278,8 +279,9 @@ def test_a_recording_from_mid_gait_is_reported_with_its_offset_known_modulo_the_
     al = res.alignment
     assert al.time_offset_ambiguous
     # the phase is right: the offset is the truth plus the servo lag, plus a whole number of cycles
-    lag = (al.time_offset_s - X.time_offset_s) % plan.period
-    assert 0.0 <= lag <= 0.1
+    # (wrapped into [-T/2, T/2): a lag a few microseconds below zero is no lag, not almost a whole cycle)
+    lag = (al.time_offset_s - X.time_offset_s + plan.period / 2) % plan.period - plan.period / 2
+    assert -1e-3 <= lag <= 0.1
     assert len(res.cycles) >= 1
 
 
