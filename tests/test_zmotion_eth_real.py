@@ -270,7 +270,7 @@ def test_192k_upload_to_rom_then_resume_passes_all_seven_steps(run_192k):
     assert "to ROM" in up["stdout"] and "released, running" in up["stdout"]
 
 
-@pytest.mark.xfail(strict=True, reason="hil/link/watch.py (issue 16's): the last motion step of the trot "
+@pytest.mark.xfail(strict=True, reason="hil/link/watch.py: the last motion step of the trot "
                    "(1.9e-5 pulses) is below the ?*DPOS read resolution, so the final sample matches one "
                    "tick early and samples_cover_plan fails (reported to the owner of watch.py)")
 def test_192k_hil_serial_validates_the_walk(run_192k):
