@@ -518,3 +518,14 @@ def test_move_op_of_one_value_sets_the_outputs_from_the_buffer():
     """p.55: MOVE_OP([ionum], value) takes the grammar of OP."""
     _, tr = run("BASE(0)\nMOVE(1)\nMOVE_OP(6)\nWAIT IDLE\n? OP(0, 3)\n")
     assert tr.console == ["6"]
+
+
+def test_vector_buffered_adds_the_buffered_moves_to_remain():
+    """p.148: the distance of the current and the buffered moves not yet done (the base axis of a
+    group: the vector distance), against the geometry of two 3-4-5 moves and a MOVEABS back."""
+    src = ("BASE(0, 1)\nSPEED = 50\nACCEL = 0\nDECEL = 0\nMOVE(30, 40)\nMOVE(-30, -40)\nMOVEABS(0, 40)\nDELAY 200\n"
+           "? VECTOR_BUFFERED(0), VECTOR_BUFFERED(1), REMAIN(0)\n")
+    _, tr = run(src)
+    vb0, vb1, rem0 = (float(v) for v in tr.console[0].split("\t"))
+    assert rem0 == pytest.approx(40)  # 10 of the first 50 done
+    assert vb0 == pytest.approx(40 + 50 + 40) and vb1 == pytest.approx(32 + 40 + 40)

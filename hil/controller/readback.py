@@ -12,7 +12,7 @@ when a program reads them (compiled as ``_fn(name, axis)``), from the planner's 
 * ``ENDMOVE`` / ``ENDMOVE_BUFFER`` [p.130]: end position of the current / of every buffered move.
 * ``MOVE_CURMARK`` [p.139], ``MOVES_BUFFERED`` [p.139], ``LOADED`` [p.135], ``REMAIN_BUFFER`` [p.144].
 * ``MSPEED`` / ``VP_SPEED`` [p.140, p.149], ``REMAIN`` [p.144]: speed over the last servo tick and the
-  distance left of the current move.
+  distance left of the current move; ``VECTOR_BUFFERED`` [p.148] adds the buffered moves.
 
 What the manual leaves open is assumed (and listed in ``docs/zbasic-subset.md``): ``MOVE_CURMARK``
 is -1 on an idle axis; ``MOVES_BUFFERED`` counts the moves waiting behind the current one; the base
@@ -49,6 +49,7 @@ class ReadbackMixin:
             "MOVE_CURMARK": self._curmark, "MOVES_BUFFERED": self._moves_buffered,
             "LOADED": lambda a: -1.0 if self._group_loaded((a,)) else 0.0,
             "MSPEED": self._mspeed, "VP_SPEED": self._vp_speed, "REMAIN": self._remain,
+            "VECTOR_BUFFERED": self._vector_buffered,
         }
 
     def _stopreason(self, a: int) -> float:
@@ -134,6 +135,28 @@ class ReadbackMixin:
         if i == 0 and len(seg.axes) > 1:
             return math.dist([float(x) for x in seg.p1], now)
         return abs(float(seg.p1[i]) - now[i])
+
+    def _vector_buffered(self, a: int) -> float:
+        """VECTOR_BUFFERED [manual p.148]: REMAIN plus the distance of every move waiting in the axis'
+        buffer, each from where the one before it ends (the base axis of a group: along the vector)."""
+        seg, _ = self._active(a)
+        total = self._remain(a)
+        q = self._owner[a] or self._queues.get(a)
+        if q is None:
+            return total
+        ends: dict[int, float] = dict(zip(seg.axes, (float(v) for v in seg.p1))) if seg is not None else {}
+        for spec in q.pending:
+            kind, axes, vals = spec[0], spec[1], spec[2]
+            if kind >= _MDELAY:
+                continue
+            p0 = [ends[x] if x in ends else self._cur_pos(x) for x in axes]
+            p1 = [float(v) if kind in (_PTABS, _LINABS) else p + float(v) for p, v in zip(p0, vals)]
+            if a == axes[0] and len(axes) > 1:
+                total += math.dist(p0, p1)
+            elif a in axes:
+                total += abs(p1[axes.index(a)] - p0[axes.index(a)])
+            ends.update(zip(axes, p1))
+        return total
 
     def _paused_bit(self, a: int) -> float:
         return AXISSTATUS_PAUSED if self._axis_paused(a) else 0.0

@@ -125,7 +125,7 @@ SID = {name: p.sid for name, p in SYSTEM_PARAMS.items()}
 UNMODELLED_PARAMS: frozenset[str] = frozenset("""
 CORNER_MODE CLUTCH_RATE DECEL_ANGLE STOP_ANGLE FULL_SP_RADIUS ZSMOOTH SP FORCE_SPEED ENDMOVE_SPEED
 STARTMOVE_SPEED ENCODER ENCODER_RATIO ENCODER_STATUS FHOLD_IN FHSPEED HOMEWAIT
-JOGSPEED FWD_JOG REV_JOG FAST_JOG VECTOR_BUFFERED
+JOGSPEED FWD_JOG REV_JOG FAST_JOG
 DRIVE_TORQUE DRIVE_MODE DRIVE_FE DRIVE_FE_LIMIT DAC OUTLIMIT
 PP_STEP AXIS_ZSET AXIS_MODE REP_DIST REP_OPTION STEP_RATIO LIMIT_BUFFERED INVERT_DIR AXIS_ERRCODE
 IP_ADDRESS IP_MASK IP_GATEWAY ETH_MODE PORT_STATUS PROTOCOL CONTROL SERIAL_NUMBER RUN_ERROR
@@ -263,12 +263,14 @@ _PARAM_LIST = [
     ("FE", False, 0, 0.0, "following error DPOS - MPOS [manual p.132]: 0 (controller: the axis is ideal, MPOS = DPOS)"),
     ("FE_LIMIT", True, 0, 0.0, "largest following error allowed [manual p.132] (controller: stored; never reached, FE is 0)"),
     ("FE_RANGE", True, 0, 0.0, "following error that warns [manual p.132] (controller: stored; never reached, FE is 0)"),
+    ("VECTOR_BUFFERED", False, 2, 0.0, "distance of the current and the buffered moves still to go, units [manual "
+                                       "p.148] (the base axis of a group: along the vectors)"),
 ]
 
 #: axis parameters the controller computes when read (compiled as ``_fn(name, axis)``), not stored
 COMPUTED_PARAMS: frozenset[str] = frozenset({
     "AXISSTATUS", "DRIVE_STATUS", "AXIS_STOPREASON", "MTYPE", "NTYPE", "ENDMOVE", "ENDMOVE_BUFFER",
-    "MOVE_CURMARK", "MOVES_BUFFERED", "LOADED", "MSPEED", "VP_SPEED", "REMAIN"})
+    "MOVE_CURMARK", "MOVES_BUFFERED", "LOADED", "MSPEED", "VP_SPEED", "REMAIN", "VECTOR_BUFFERED"})
 
 #: another name of a built-in [manual p.152: OUT is OP]
 ALIASES: dict[str, str] = {"OUT": "OP"}
