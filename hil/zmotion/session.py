@@ -216,8 +216,12 @@ class Child:
     def __init__(self) -> None:
         self.noise = Noise()
         self.dead: str | None = None  #: why the child can no longer be used
-        self.proc = subprocess.Popen([sys.executable, "-c", _BOOT, _ROOT], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, close_fds=True)
+        try:
+            self.proc = subprocess.Popen([sys.executable, "-c", _BOOT, _ROOT], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, close_fds=True)
+        except OSError as exc:
+            raise LoadFailed(f"cannot start the process that holds the Zmotion library ({sys.executable}): "
+                             f"{short_text(str(exc))}") from None
         self._replies = REPLY_READER(self.proc.stdout)
         threading.Thread(target=self._drain_noise, daemon=True, name="zmotion-output").start()
         self._finalizer = weakref.finalize(self, _reap, self.proc)
