@@ -319,3 +319,15 @@ def test_published_programs_stop_at_a_documented_unmodelled_feature_with_page_an
     e = error_of(src, "robot.bas")
     assert (e.line, e.col) == where
     assert e.message.startswith(f"{name} is documented (manual p.{page}) but not modelled")
+
+
+@pytest.mark.parametrize("call, words", [("TOSTR(1, 1e12)", "TOSTR width 1000000000000: 0..255"),
+                                         ("TOSTR(1, 8, 1e9)", "TOSTR decimals 1000000000: 0..15"),
+                                         ("TOSTR(1, -3)", "TOSTR width -3: 0..255")])
+def test_tostr_out_of_its_bounds_is_a_located_runtime_error(call, words):
+    from hil.zbasic import BasicError
+    c = SimulatedController()
+    c.load(f"x = 1\n?{call}\n", "t.bas")
+    with pytest.raises(BasicError) as ei:
+        c.run(0.1)
+    assert (ei.value.filename, ei.value.line) == ("t.bas", 2) and words in ei.value.message

@@ -13,6 +13,11 @@ import re
 
 from .runtime_math import BasicRuntimeError, format_number
 
+#: bounds of TOSTR's width and decimals (assumed: the manual gives none; a text longer than a
+#: controller's console line has no use, and an unbounded width would allocate without limit)
+TOSTR_MAX_WIDTH = 255
+TOSTR_MAX_DECIMALS = 15
+
 #: what VAL reads: leading blanks, a sign, digits with an optional point and exponent (assumed, as C's atof)
 _NUMBER = re.compile(rb"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)")
 
@@ -47,10 +52,14 @@ def _tostr(v: float, n: float | None = None, dot: float | None = None) -> bytes:
     if n is None:
         return format_number(v).encode("ascii")
     width = int(n)
+    if not 0 <= width <= TOSTR_MAX_WIDTH:
+        raise BasicRuntimeError(f"TOSTR width {width}: 0..{TOSTR_MAX_WIDTH} characters (assumed limit)")
     if dot is None:
         s = format_number(v)
     else:
-        d = max(0, int(dot))
+        d = int(dot)
+        if not 0 <= d <= TOSTR_MAX_DECIMALS:
+            raise BasicRuntimeError(f"TOSTR decimals {d}: 0..{TOSTR_MAX_DECIMALS} (assumed limit)")
         s = f"{v:.{d}f}"
         while len(s) > width and d > 0:
             d -= 1
