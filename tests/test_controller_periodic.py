@@ -328,3 +328,30 @@ def test_the_statement_limit_stops_a_skipped_run_on_the_same_tick():
             runs.append((tr.stop_reason, int(tr.ticks[-1]), c._statements, bool(tr.repeats)))
         assert [r[:3] for r in runs] == [runs[0][:3]] * 3 and runs[0][0] == "work_limit"
         assert runs[2][3]  # the skip was used before the limit
+
+
+def _run_in_steps(src: str, steps, seconds: float = 6.0):
+    """``run`` driven the way a stepwise host drives it: ``_guarded`` to a growing end, then the stop."""
+    c = SimulatedController(axes=AXES, buffer_capacity=8)
+    c.load(src, "p.bas")
+    c.set_period(PERIOD)
+    c.start()
+    end = c.tick + int(round(seconds / c.servo_period))
+    for step in steps:
+        reason = c._guarded(min(end, c.tick + step), True, True)
+        if reason != "timeout" or c.tick >= end:
+            break
+    return c._finish_run(reason), c
+
+
+def test_a_run_in_doubling_steps_skips_in_several_spans_and_expands_to_one_runs_trace():
+    """The lead's report: with several repeated spans the trace's ticks after the second span were
+    off by the spans before it (the generated trot with 120 cycles 'finished' 93 cycles early)."""
+    src = _program(loop_head="WHILE n < 50")
+    full, _ = _run(src, None, seconds=8.0)
+    tr, c = _run_in_steps(src, [min(2 ** k, 2 ** 12) for k in range(40)], seconds=8.0)
+    assert len(tr.repeats) >= 2
+    assert int(tr.ticks[-1]) == int(full.ticks[-1]) == c.tick
+    exp = tr.expanded()
+    assert np.array_equal(exp.dpos, full.dpos) and np.array_equal(exp.ticks, full.ticks)
+    assert tr.console == full.console and tr.stop_reason == full.stop_reason

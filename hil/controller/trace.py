@@ -269,8 +269,8 @@ class TraceMixin:
             idx2 += np.arange(nax, dtype=np.int64)[None, :]
             dpos = arr.ravel()[idx2]
         ticks = np.arange(rows, dtype=np.int64)
-        for r, p, m in reps:
-            ticks[r + 1:] += p * m
+        for b, p, m in reps:  # b is a real tick: after the first repeat its stored row is smaller
+            ticks[self._stored_row(b) + 1:] += p * m
         return Trace(
             ticks=ticks,
             dpos=dpos,
