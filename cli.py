@@ -1212,7 +1212,7 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
         wrote(plot_file)
     if save_model_dir is not None:
         for path in phys.save_models(r, kinds, params, g, seconds, friction, save_model_dir, options=options):
-            click.echo(f"wrote {path}", err=True)
+            wrote(path)
     click.echo(phys.results_json(results) if fmt == "json" else phys.format_table(results, params), nl=False)
     if (message := phys.verdict_message(results)) is not None:
         raise ValidationFailed(f"physics: {message}")
