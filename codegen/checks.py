@@ -48,10 +48,11 @@ INT64_MAX = 2**63 - 1
 _SHOW_CHARS = 40
 
 
-def show_value(value: Any) -> str:
-    """``repr(value)``, cut to a few dozen characters for a one-line message."""
+def show_value(value: Any, limit: int = _SHOW_CHARS) -> str:
+    """``repr(value)``, cut to a few dozen characters (``limit``) for a one-line message; a foreign
+    message quoted whole (a library's error line) may take a larger ``limit``."""
     text = repr(value)
-    return text if len(text) <= _SHOW_CHARS else f"{text[:_SHOW_CHARS - 12]}...({len(text)} chars)"
+    return text if len(text) <= limit else f"{text[:limit - 12]}...({len(text)} chars)"
 
 
 def _fmt(v: float | int) -> str:

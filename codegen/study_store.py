@@ -58,6 +58,8 @@ OPTUNA_TABLES = frozenset({
 })
 #: How every whole journal record starts (Optuna writes ``json.dumps(..., separators=(",", ":"))``).
 _RECORD_START = b'{"op_code":'
+#: Longest quoted driver error line, characters.
+MAX_QUOTED_CHARS = 160
 _USAGE = "use journal:PATH, sqlite:///PATH or an RDB URL (postgresql://user@host/db)"
 
 
@@ -222,7 +224,7 @@ def _engine_kwargs(url: str) -> dict[str, Any]:
 
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {show_value(text[0]) if text else '(no message)'}"
+    return f"{type(exc).__name__}: {show_value(text[0], MAX_QUOTED_CHARS) if text else '(no message)'}"
 
 
 def _foreign_tables(engine: Any) -> list[str]:

@@ -123,5 +123,46 @@ def test_a_megabyte_library_error_line_is_cut_in_the_message():
     from hil.link.modbus import first_line
 
     text = first_line(RuntimeError("x" * (1 << 20) + "\nsecond line"))
-    assert len(text) < 80 and "chars)" in text
+    assert len(text) < 200 and "chars)" in text
     assert first_line(RuntimeError("")) == "RuntimeError"
+
+
+def _short_reply_server(trot_text: str, *, mangle):
+    """A simulated controller running ``trot_text`` whose Modbus TCP replies pass through
+    ``mangle(reply_bytes) -> bytes`` once anything was written (the start flag)."""
+    from hil.link import modbus_slave
+    from hil.link.modbus_tcp import ModbusTcpServer
+
+    server = LinkServer(speed=4.0)
+    server.load_program(trot_text, run=True)
+    ep = ModbusTcpServer(server)
+    real = ep.slave.feed
+
+    def feed(buf, lock, limit=None):
+        out = real(buf, lock, limit)
+        return mangle(out) if out and server.context.writes else out
+
+    ep.slave.feed = feed
+    assert isinstance(ep.slave, modbus_slave.ModbusTcpSlave)
+    return ep.start()
+
+
+def test_hil_serial_via_modbus_with_truncated_replies_after_the_flag_is_exit_1(tmp_path):
+    import struct
+
+    from fake_zmotion import support
+
+    from link_support import entry_run
+
+    trot = support.c1_program(tmp_path, "trot", cycles=1)
+
+    def cut_pdu(out: bytes) -> bytes:  # a consistent MBAP header around a PDU cut to 5 bytes
+        if len(out) <= 20:
+            return out
+        pdu = out[7:12]
+        return out[:4] + struct.pack(">H", len(pdu) + 1) + out[6:7] + pdu
+
+    with _short_reply_server(trot.read_text(), mangle=cut_pdu) as ep:
+        r = entry_run("hil", "serial", trot, "--via", "modbus", "--ip", f"127.0.0.1:{ep.port}")
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.count("\n") == 1 and "the start flag was written, so the program may be running" in r.stderr

@@ -327,7 +327,7 @@ def test_workers_stop_writing_when_their_run_is_killed(tmp_path, sig):
 
 def test_a_megabyte_driver_error_line_is_cut_in_the_message():
     text = ss._one_line(RuntimeError("y" * (1 << 20)))
-    assert len(text) < 80 and text.startswith("RuntimeError: 'yyy")
+    assert len(text) < 200 and text.startswith("RuntimeError: 'yyy")
 
 
 def test_a_second_run_on_an_sqlite_file_in_use_is_refused_at_once(tmp_path):

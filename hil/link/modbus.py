@@ -43,13 +43,17 @@ class ModbusUploadResult:
     started: bool         #: start flag written
 
 
+#: Longest quoted library error line, characters (a peer or a library may put a megabyte in one).
+MAX_QUOTED_CHARS = 160
+
+
 def first_line(exc: BaseException) -> str:
-    """The first line of a library's error text, cut by :func:`codegen.checks.show_value` (a peer or a
-    library may put a megabyte in one line)."""
+    """The first line of a library's error text, cut by :func:`codegen.checks.show_value` to
+    :data:`MAX_QUOTED_CHARS`."""
     from codegen.checks import show_value
 
     lines = str(exc).strip().splitlines()
-    return show_value(lines[0]) if lines else type(exc).__name__
+    return show_value(lines[0], MAX_QUOTED_CHARS) if lines else type(exc).__name__
 
 
 def load_pulses(path: str | Path):
@@ -191,6 +195,78 @@ def dpos_floats(registers: list[int], axes: int, source: str) -> list[float]:
         raise VerifyError(f"{source} answered the DPOS read of {2 * axes} registers with {len(registers)}: "
                           "the reply is short or garbled; the run is not checked")
     return [registers_float(registers[2 * i], registers[2 * i + 1]) for i in range(axes)]
+
+
+class ModbusSource:
+    """DPOS samples over plain Modbus with pymodbus, for ``hil serial --via modbus`` (a
+    :class:`hil.link.watch.DposSource`): ``url`` a pyserial URL (RTU) or ``host`` (TCP); DPOS(axis)
+    at 4x ``DPOS_BASE + 2·axis``.
+
+    Before the start flag, a peer that does not answer is a :class:`NoReplyError` and a refusal a
+    :class:`LinkError` (exit 2: nothing was started). From :meth:`release` on (the write may have
+    reached the controller even if its reply did not), a reply that is missing, garbled, refused
+    or short is a :class:`VerifyError` (exit 1): the program may be running, the run is not checked.
+    """
+
+    resolution = 0.0  # float32: per sample, see ``read``
+
+    def __init__(self, axes: int, *, url: str | None = None, host: str | None = None, port: int = 502,
+                 baud: int = 38400, unit: int = 1, timeout: float = 1.0, retries: int = 3) -> None:
+        logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+        self.axes, self.unit = int(axes), int(unit)
+        self.released = False
+        if (url is None) == (host is None):
+            raise LinkError("Modbus source: give a serial port URL or a TCP host")
+        if url is not None:
+            from pymodbus.framer import FramerType
+
+            open_port(url, baud).close()  # unknown / busy port: our one-line PortError
+            self.client = _client_class()(port=url, framer=FramerType.RTU, baudrate=baud,
+                                          timeout=timeout, retries=retries)
+            self.name = f"Modbus RTU {url} unit {unit}"
+        else:
+            from pymodbus.client import ModbusTcpClient
+
+            self.client = ModbusTcpClient(host, port=port, timeout=timeout, retries=retries)
+            self.name = f"Modbus TCP {host}:{port} unit {unit}"
+        if not self.client.connect():
+            raise NoReplyError(f"cannot connect to {self.name}")
+
+    def _failed(self, error: type[LinkError], message: str) -> LinkError:
+        if self.released:
+            return VerifyError(f"{message}; the start flag was written, so the program may be running: "
+                               "the run is not checked")
+        return error(message)
+
+    def _call(self, what: str, fn: Callable, *args, **kw):
+        try:
+            rr = fn(*args, device_id=self.unit, **kw)
+        except Exception as exc:  # noqa: BLE001 - pymodbus' ModbusException, or what a garbled reply raises in it
+            raise self._failed(NoReplyError, f"no Modbus reply from {self.name} to {what}: {first_line(exc)}") \
+                from None
+        if rr.isError():
+            raise self._failed(LinkError, f"{self.name} refused {what}: exception code "
+                                          f"{getattr(rr, 'exception_code', '?')}")
+        return rr
+
+    def read(self) -> list[float]:
+        """DPOS of every axis, units (float32 as the controller sends them)."""
+        from .modbus_slave import DPOS_BASE
+
+        rr = self._call(f"the read of registers {DPOS_BASE}..{DPOS_BASE + 2 * self.axes - 1}",
+                        self.client.read_holding_registers, DPOS_BASE, count=2 * self.axes)
+        return dpos_floats(list(rr.registers), self.axes, self.name)
+
+    def finished(self) -> str | None:
+        return None  # Modbus does not tell the task state: the matcher decides when it is over
+
+    def release(self, flag_reg: int) -> None:
+        """Write 1 to the program's start flag register."""
+        self.released = True
+        self._call(f"the start flag write (register {flag_reg})", self.client.write_register, int(flag_reg), 1)
+
+    def close(self) -> None:
+        self.client.close()
 
 
 #: MODBUS_REG registers of a ZMC432 (assumed 10000: 0..9999; from 10000 on the Modbus map holds

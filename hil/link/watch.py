@@ -5,8 +5,8 @@ Two sources of DPOS samples share one small interface (:class:`DposSource`):
 
 - :class:`ZmotionSource`: ``?*DPOS`` through the vendor library (``ZMC_Execute``), and
   ``ZMC_GetState`` to see the program end;
-- :class:`ModbusSource`: plain Modbus (pymodbus), holding registers ``10000 + 2·axis`` as
-  IEEE floats (low word first), over RTU on a serial port or Modbus TCP. No vendor code.
+- :class:`hil.link.modbus.ModbusSource`: plain Modbus (pymodbus), holding registers ``10000 + 2·axis``
+  as IEEE floats (low word first), over RTU on a serial port or Modbus TCP. No vendor code.
 
 **Time alignment.** Neither route tells the controller's servo tick of a sample (unlike our
 own ZGL/1 link), and the host's clock says only that a sample was taken between sending the
@@ -37,9 +37,8 @@ import numpy as np
 
 from codegen.banner import BANNER_PREFIX
 
-from .errors import LinkError, NoReplyError
-from .modbus import dpos_floats, first_line
-from .modbus_slave import DPOS_BASE
+from .errors import LinkError
+from .modbus import ModbusSource
 from .replay import Check  # one check of the watch report: the same record as the serial replay's
 
 #: Samples kept at most (bounds memory and the matcher's work).
@@ -135,69 +134,6 @@ class ZmotionSource:
 
     def close(self) -> None:
         self.conn.close()
-
-
-class ModbusSource:
-    """DPOS over plain Modbus with pymodbus: ``url`` a pyserial URL (RTU) or ``host`` (TCP)."""
-
-    resolution = 0.0  # float32: per sample, see ``read``
-
-    def __init__(self, axes: int, *, url: str | None = None, host: str | None = None, port: int = 502,
-                 baud: int = 38400, unit: int = 1, timeout: float = 1.0, retries: int = 3) -> None:
-        import logging
-
-        logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-        self.axes, self.unit = int(axes), int(unit)
-        if (url is None) == (host is None):
-            raise LinkError("Modbus source: give a serial port URL or a TCP host")
-        if url is not None:
-            from pymodbus.framer import FramerType
-
-            from .client import open_port
-            from .modbus import _client_class
-
-            open_port(url, baud).close()  # unknown / busy port: our one-line PortError
-            self.client = _client_class()(port=url, framer=FramerType.RTU, baudrate=baud,
-                                          timeout=timeout, retries=retries)
-            self.name = f"Modbus RTU {url} unit {unit}"
-        else:
-            from pymodbus.client import ModbusTcpClient
-
-            self.client = ModbusTcpClient(host, port=port, timeout=timeout, retries=retries)
-            self.name = f"Modbus TCP {host}:{port} unit {unit}"
-        if not self.client.connect():
-            raise NoReplyError(f"cannot connect to {self.name}")
-
-    def _regs(self, start: int, count: int) -> list[int]:
-        from pymodbus.exceptions import ModbusException
-
-        try:
-            rr = self.client.read_holding_registers(start, count=count, device_id=self.unit)
-        except ModbusException as exc:
-            raise NoReplyError(f"no Modbus reply from {self.name}: {first_line(exc)}") from None
-        if rr.isError():
-            raise LinkError(f"{self.name} refused the read of registers {start}..{start + count - 1}: "
-                            f"exception code {getattr(rr, 'exception_code', '?')}")
-        return list(rr.registers)
-
-    def read(self) -> list[float]:
-        return dpos_floats(self._regs(DPOS_BASE, 2 * self.axes), self.axes, self.name)
-
-    def finished(self) -> str | None:
-        return None  # Modbus does not tell the task state: the matcher decides when it is over
-
-    def release(self, flag_reg: int) -> None:
-        from pymodbus.exceptions import ModbusException
-
-        try:
-            rr = self.client.write_register(int(flag_reg), 1, device_id=self.unit)
-        except ModbusException as exc:
-            raise NoReplyError(f"no Modbus reply from {self.name}: {first_line(exc)}") from None
-        if rr.isError():
-            raise LinkError(f"{self.name} refused the start flag write (register {flag_reg})")
-
-    def close(self) -> None:
-        self.client.close()
 
 
 # ----------------------------------------------------------------------------- replay
