@@ -31,9 +31,13 @@ against the foot path that the program's pulse table really produces:
 4. **Trust** (:func:`_refusal`): no deviation is reported when the fit did
    not converge, the measured path is not the plan's size (wrong units or leg),
    the residual is large against the path's size, the clock ratio is
-   implausible, the time offset is ill-determined, or no whole cycle is covered.
-5. **Report**: per leg cycle (lift-off to lift-off) and overall, max and RMS
-   deviation in x, y and as a distance, the deviation at lift-off and
+   implausible, the time offset is ill-determined, no whole cycle is covered,
+   or another leg of the table fits the whole recording clearly better
+   (:func:`_other_leg_refusal`: inside the gait a leg out of phase fits as
+   well after a time shift; the row-0 holds before and after the gait tell
+   the legs apart).
+5. **Report**: per leg cycle (lift-off to lift-off) and overall (over the
+   whole cycles only), max and RMS deviation in x, y and as a distance, the deviation at lift-off and
    touchdown, step length, lift height, backswing and retraction measured
    against planned.
 
