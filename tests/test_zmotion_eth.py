@@ -30,6 +30,13 @@ READ_MESSAGE = "fe4806004a010700"
 SET4X_9000 = "fe10232800020400070009"     # ZMC_Modbus_Set4x(9000, 2, [7, 9])
 GET4X_9000 = "fe0323280002"
 RESUME, PAUSE, STOP = "fe48060067000800", "fe48060068000900", "fe48060069000a00"
+SET_OUTPUT_3_ON = "fe48090078000100030001"           # ZMC_SetOutput(h, 3, 1)
+GET_OUTPUT_3 = "fe4808007a0002000300"                 # ZMC_GetOutput(h, 3, &v)
+GET_IN_2 = "fe480800790003000200"                     # ZMC_GetIn(h, 2, &v)
+SET_OUT_ALL_0_7 = "fe480e007b00040000000700a5000000"  # ZMC_SetOutAll(h, 0, 7, 0b10100101)
+GET_OUT_ALL_0_7 = "fe480a007d00050000000700"          # ZMC_GetOutAll(h, 0, 7, &v)
+GET_IN_ALL_0_15 = "fe480a007c00060000000f00"          # ZMC_GetInAll(h, 0, 15, &v)
+GET_OUTPUT_99 = "fe4808007a0007006300"                # ZMC_GetOutput(h, 99, &v): no such output
 #: ZMC_MakeZarAndRamRun2 of t.bas (192k): the header packet, then the only (last) data packet
 DOWN_RAM_HEADER = "fe480f006600010000000500a800000000"
 DOWN_RAM_LAST = "fe48b20066000200ffffa800" + RAM_RUN_ZAR_WIRE.hex()
@@ -179,6 +186,48 @@ def test_modbus_set4x_and_get4x_reach_the_controller_registers(session, link):
     assert link.online("?MODBUS_REG(9001)") == "9"
 
 
+def test_set_output_switches_the_controllers_op_and_get_output_reads_it(session, link):
+    link.online("OP(3, OFF)")
+    assert session.feed(frame(SET_OUTPUT_3_ON), 0.0) == ack(0x78, 1)
+    assert link.online("?OP(3)") == "1"
+    assert session.feed(frame(GET_OUTPUT_3), 0.0) == ack(0x7A, 2, b"\x01")
+
+
+def test_get_in_reads_the_controllers_input(session, link):
+    link.c.set_input(2, 1)
+    try:
+        assert session.feed(frame(GET_IN_2), 0.0) == ack(0x79, 3, b"\x01")
+    finally:
+        link.c.set_input(2, 0)
+
+
+def test_set_out_all_and_get_out_all_carry_one_bit_an_output_lsb_first(session, link):
+    assert session.feed(frame(SET_OUT_ALL_0_7), 0.0) == ack(0x7B, 4)
+    assert [link.online(f"?OP({i})") for i in range(8)] == ["1", "0", "1", "0", "0", "1", "0", "1"]
+    assert session.feed(frame(GET_OUT_ALL_0_7), 0.0) == ack(0x7D, 5, struct.pack("<I", 0b10100101))
+
+
+def test_get_in_all_counts_its_last_input_inclusively(session, link):
+    link.c.set_input(15, 1)
+    try:
+        assert session.feed(frame(GET_IN_ALL_0_15), 0.0) == ack(0x7C, 6, struct.pack("<I", 1 << 15))
+    finally:
+        link.c.set_input(15, 0)
+
+
+def test_an_output_the_controller_does_not_have_is_an_io_range_error(session, link):
+    assert link.c.n_outputs <= 99
+    assert reply_fields(session.feed(frame(GET_OUTPUT_99), 0.0))[2] == ze.ERR_IO_RANGE
+
+
+def test_set_out_all_past_the_last_output_changes_nothing(session, link):
+    n = link.c.n_outputs
+    link.online(f"OP({n - 1}, OFF)")
+    req = vendor(0x7B, 8, struct.pack("<HHI", n - 1, n, 0b11))
+    assert reply_fields(session.feed(req, 0.0))[2] == ze.ERR_IO_RANGE
+    assert link.online(f"?OP({n - 1})") == "0"
+
+
 def test_an_unknown_modbus_function_gets_the_illegal_function_exception(session):
     assert session.feed(frame("fe2b0e0100"), 0.0) == frame("feab01")
 
@@ -301,7 +350,8 @@ def test_a_new_open_on_the_same_udp_peer_forgets_the_earlier_clients_replies_and
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-_CMDS = st.sampled_from([0, 1, 2, 3, 4, 5, 0x64, 0x66, 0x67, 0x68, 0x69, 0x6D, 0x6E, 0x14A, 0x6F, 0xFFFF])
+_CMDS = st.sampled_from([0, 1, 2, 3, 4, 5, 0x64, 0x66, 0x67, 0x68, 0x69, 0x6D, 0x6E, 0x14A, 0x6F, 0xFFFF,
+                         0x78, 0x79, 0x7A, 0x7B, 0x7C, 0x7D])
 
 
 @st.composite

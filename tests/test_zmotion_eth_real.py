@@ -82,6 +82,13 @@ def _library_calls(lib_path: str, zar_hex: str, out: "multiprocessing.Queue") ->
     got["set4x"] = lib.ZMC_Modbus_Set4x(h, 9000, 2, regs)
     got["get4x"] = [lib.ZMC_Modbus_Get4x(h2, 9000, 2, back), list(back)]
     got["modbus_reg_text"] = text(lib.ZMC_DirectCommand, h, b"?MODBUS_REG(9001)")
+    v8, v32 = ctypes.c_uint8(0xAA), ctypes.c_uint32(0xAAAA)
+    got["set_output"] = lib.ZMC_SetOutput(h, 3, 1)
+    got["get_output"] = [lib.ZMC_GetOutput(h2, 3, ctypes.byref(v8)), v8.value]
+    got["set_out_all"] = lib.ZMC_SetOutAll(h, 4, 11, 0b10100101)
+    got["get_out_all"] = [lib.ZMC_GetOutAll(h2, 4, 11, ctypes.byref(v32)), v32.value]
+    got["op_text"] = text(lib.ZMC_Execute, h, b"?OP(4) OP(5) OP(6)")
+    got["get_in"] = [lib.ZMC_GetIn(h, 0, ctypes.byref(v8)), v8.value]
     zar = bytes.fromhex(zar_hex)
     got["ram_run"] = lib.ZMC_DownMemZarToRamAndRun(h, zar, len(zar))
     msgs = b""
@@ -233,6 +240,16 @@ def test_modbus_registers_written_on_one_handle_read_back_on_the_other(calls):
     assert calls["set4x"] == 0
     assert calls["get4x"] == [0, [1234, 4321]]
     assert calls["modbus_reg_text"] == [0, "4321"]
+
+
+def test_outputs_set_on_one_handle_are_read_back_on_the_other_and_by_the_program(calls):
+    assert calls["set_output"] == 0 and calls["get_output"] == [0, 1]
+    assert calls["set_out_all"] == 0 and calls["get_out_all"] == [0, 0b10100101]
+    assert calls["op_text"][0] == 0 and calls["op_text"][1].split() == ["1", "0", "1"]
+
+
+def test_an_input_nobody_drives_reads_off(calls):
+    assert calls["get_in"] == [0, 0]
 
 
 def test_the_recorded_zar_downloads_to_ram_and_runs_its_prints(calls):

@@ -28,7 +28,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from .modbus_slave import ModbusTcpSlave
+from .modbus_slave import IN_COIL_BASE, OP_COIL_BASE, ModbusAccessError, ModbusTcpSlave
 from .server import LinkServer, _basic_error
 from .zar import MAX_ZAR_BYTES, BASIC_TYPE, Zar, ZarError, decode_wire
 
@@ -42,6 +42,9 @@ FN_VENDOR, FN_PUSH = 0x48, 0x49
 CMD_HEARTBEAT, CMD_STATE, CMD_LINE_TEXT, CMD_LINE_SPACE, CMD_LINE_OUTPUT, CMD_DIRECT = 0, 1, 2, 3, 4, 5
 CMD_DOWN_ROM, CMD_DOWN_RAM_RUN, CMD_RUN, CMD_PAUSE, CMD_STOP = 0x64, 0x66, 0x67, 0x68, 0x69
 CMD_SPEC, CMD_DOWN_ZAR_FILE, CMD_READ_MESSAGE = 0x6D, 0x6E, 0x14A
+CMD_SET_OUT, CMD_GET_IN, CMD_GET_OUT, CMD_SET_OUT_ALL, CMD_GET_IN_ALL, CMD_GET_OUT_ALL = 0x78, 0x79, 0x7A, 0x7B, 0x7C, 0x7D
+#: Most I/O one ZMC_GetInAll / GetOutAll / SetOutAll covers (one u32 of bits).
+IO_ALL_MAX = 32
 #: Index of the last packet of a download.
 LAST_PACKET = 0xFFFF
 
@@ -66,6 +69,7 @@ ERR_COMMAND = 2001       #: a command line failed (its message is in the output 
 ERR_DOWNLOAD = 3001      #: a download packet out of order, too large, or not a ZAR we can load
 ERR_NO_PROGRAM = 3002    #: run of a program the controller does not have
 ERR_TOO_LONG = 3003      #: a ZMC_DirectCommand answer longer than one frame
+ERR_IO_RANGE = 3004      #: an input or output number the controller does not have
 
 _MBAP = struct.Struct(">HHH")
 _VHEAD = struct.Struct("<HHH")
@@ -362,6 +366,63 @@ def _stop(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, byt
     return 0, b""
 
 
+def _io(fmt: str, payload: bytes, name: str) -> tuple[int, ...]:
+    if len(payload) != struct.calcsize(fmt):
+        raise _Unsupported(f"{name} with a {len(payload)}-byte payload (expected {struct.calcsize(fmt)})")
+    return struct.unpack(fmt, payload)
+
+
+def _io_span(first: int, last: int) -> int:
+    if not 0 <= last - first < IO_ALL_MAX:
+        raise ModbusAccessError(f"I/O {first}..{last}: 1..{IO_ALL_MAX} at a time")
+    return last - first + 1
+
+
+def _coils(s: EthSession, base: int, first: int, count: int) -> list[bool]:
+    srv = s.service.server
+    with srv.lock:
+        return srv.context.read_coils(base + first, count)
+
+
+def _get_one(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
+    (n,) = _io("<H", payload, "ZMC_GetIn/GetOutput")
+    base = IN_COIL_BASE if cmd == CMD_GET_IN else OP_COIL_BASE
+    try:
+        return 0, bytes([int(_coils(s, base, n, 1)[0])])
+    except ModbusAccessError:
+        return ERR_IO_RANGE, b"\x00"
+
+
+def _get_all(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
+    first, last = _io("<HH", payload, "ZMC_GetInAll/GetOutAll")
+    base = IN_COIL_BASE if cmd == CMD_GET_IN_ALL else OP_COIL_BASE
+    try:
+        bits = _coils(s, base, first, _io_span(first, last))
+    except ModbusAccessError:
+        return ERR_IO_RANGE, bytes(4)
+    return 0, struct.pack("<I", sum(1 << i for i, b in enumerate(bits) if b))
+
+
+def _set_out(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
+    if cmd == CMD_SET_OUT:
+        n, state = _io("<HB", payload, "ZMC_SetOutput")
+        first, values = n, [bool(state)]
+    else:
+        first, last, bits = _io("<HHI", payload, "ZMC_SetOutAll")
+        try:
+            values = [bool(bits >> i & 1) for i in range(_io_span(first, last))]
+        except ModbusAccessError:
+            return ERR_IO_RANGE, b""
+    srv = s.service.server
+    try:
+        with srv.lock:
+            srv.context.read_coils(OP_COIL_BASE + first, len(values))  # all or nothing
+            srv.context.write_coils(OP_COIL_BASE + first, values)
+    except ModbusAccessError:
+        return ERR_IO_RANGE, b""
+    return 0, b""
+
+
 _VENDOR: dict[int, Handler] = {
     CMD_SPEC: _spec,
     CMD_STATE: _state,
@@ -376,6 +437,12 @@ _VENDOR: dict[int, Handler] = {
     CMD_RUN: _run,
     CMD_PAUSE: _pause,
     CMD_STOP: _stop,
+    CMD_GET_IN: _get_one,
+    CMD_GET_OUT: _get_one,
+    CMD_GET_IN_ALL: _get_all,
+    CMD_GET_OUT_ALL: _get_all,
+    CMD_SET_OUT: _set_out,
+    CMD_SET_OUT_ALL: _set_out,
 }
 
 
