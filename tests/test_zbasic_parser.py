@@ -161,8 +161,10 @@ def test_move_pt_needs_ticks_and_a_value():
     assert "MOVE_PT takes at least 2 arguments, got 1" in e.message
 
 
-def test_op_needs_two_arguments():
-    assert error_of("OP(1)\n").message.startswith("OP takes 2")  # OP(n, v) or OP(first, last, v[, mask])
+def test_op_takes_one_to_four_arguments():
+    """OP(value), OP(n, v), OP(first, last, v[, mask]) [manual p.152]; none or five are refused."""
+    assert error_of("OP()\n").message == "OP takes 1 to 4 arguments, got 0"
+    assert error_of("OP(1, 2, 3, 4, 5)\n").message == "OP takes 1 to 4 arguments, got 5"
 
 
 def test_function_argument_count():
