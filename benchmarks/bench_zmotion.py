@@ -20,7 +20,9 @@ It also measures what containing the library costs (the library runs in a superv
 process, hil.zmotion.session): the time to start that process and load the library, and one
 ``ZMC_Execute("?0")`` through the child against the same call made in this process with the
 plain binding (hil.zmotion.binding), on the same fake and simulator, as microseconds per call
-and their ratio.
+and their ratio. With ``--real PATH`` (default: the 192k build in ../shared/vendor/zmotion/lib
+when it is there) it times the same for the real library: loading it, and packing the
+generated trot offline (``ZMC_MakeOneFileZpj``) through the child and in-process.
 """
 
 from __future__ import annotations
@@ -117,10 +119,32 @@ def per_state_call(alt_so: Path, n: int) -> tuple[float, float]:
     return remote, local
 
 
+def real_pack(real: Path, bas: Path, n: int) -> tuple[float, float]:
+    """Milliseconds per ZMC_MakeOneFileZpj of ``bas`` (staged as an upload stages it) with the
+    real library: through the child, and in this process."""
+    from hil.zmotion.packing import controller_name, staged
+
+    with staged(bas.read_bytes(), controller_name(bas)) as f:
+        with load(real) as lib:
+            t0 = time.perf_counter()
+            for _ in range(n):
+                lib.make_zpj(f)
+            remote = (time.perf_counter() - t0) / n * 1e3
+        local_lib = ZmotionLibrary(LibraryLocation(real))
+        t0 = time.perf_counter()
+        for _ in range(n):
+            local_lib.make_zpj(str(f))
+        local = (time.perf_counter() - t0) / n * 1e3
+    return remote, local
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dt", type=float, nargs="+", default=[0.01, 0.001])
     ap.add_argument("--repeat", type=int, default=5)
+    default_real = ROOT.parent / "shared" / "vendor" / "zmotion" / "lib" / "libzmotion-192k.so"
+    ap.add_argument("--real", type=Path, default=default_real if default_real.is_file() else None,
+                    help="a real libzmotion.so to time too (default: the 192k build beside the repository)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
@@ -136,6 +160,11 @@ def main() -> None:
         remote, local = per_state_call(alt_build.build(d, "libalt.so"), 20000)
         print(f"ZMC_GetState on the plain-C fake, 20000 calls: {remote:.1f} us through the child, {local:.1f} us "
               f"in-process (supervision costs {remote - local:.1f} us a call)")
+        if args.real is not None:
+            real_loads = time_load(args.real, args.repeat)
+            remote, local = real_pack(args.real, make_program(d, 0.01), 50)
+            print(f"real {args.real.name}: load median {statistics.median(real_loads):.3f} s; ZMC_MakeOneFileZpj of "
+                  f"the trot {remote:.2f} ms through the child, {local:.2f} ms in-process")
         print(f"{'program':<22} {'pipeline s (median/best)':>26} {'baseline s':>12} {'ratio':>6} {'calls':>6} "
               f"{'TABLE values':>13}")
         for dt in args.dt:
