@@ -529,3 +529,20 @@ def test_vector_buffered_adds_the_buffered_moves_to_remain():
     vb0, vb1, rem0 = (float(v) for v in tr.console[0].split("\t"))
     assert rem0 == pytest.approx(40)  # 10 of the first 50 done
     assert vb0 == pytest.approx(40 + 50 + 40) and vb1 == pytest.approx(32 + 40 + 40)
+
+
+def test_read_backs_are_the_same_with_and_without_the_streaming_shortcut():
+    """p.130-149 read while MOVE_PT segments stream: a second task samples the read-backs every 3 ms;
+    the values may not depend on how the simulator advances time (differential)."""
+    src = ("RUNTASK 1, watch\nBASE(0, 1)\n" + "".join(f"MOVE_PT(7, {d}, {-d})\n" for d in range(-6, 7))
+           + "WAIT IDLE\nSTOPTASK 1\nEND\n"
+           "SUB watch()\n  WHILE 1\n    ? MTYPE(0), NTYPE(0), ENDMOVE(1), ENDMOVE_BUFFER(0), REMAIN(0), VP_SPEED(0), "
+           "MSPEED(1), MOVES_BUFFERED(0), VECTOR_BUFFERED(1)\n    DELAY 3\n  WEND\nEND SUB\n")
+    out = []
+    for fast in (True, False):
+        c = SimulatedController(axes=2)
+        c._fast = fast
+        c.load(src, "rb.bas")
+        c.run(1)
+        out.append((c.console, c.console_ticks))
+    assert out[0] == out[1] and len(out[0][0]) > 25
