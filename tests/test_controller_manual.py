@@ -19,6 +19,25 @@ def run(src: str, seconds: float = 5.0, axes: int = 4, **kw):
     return c, tr
 
 
+def refused(src: str) -> BasicError:
+    """The located error a program is refused with (at compile time or when it runs)."""
+    with pytest.raises(BasicError) as e:
+        run(src)
+    return e.value
+
+
+def both_ways(src: str, seconds: float, axes: int = 1) -> list[SimulatedController]:
+    """The controller after running ``src`` with the streaming shortcut (fast path) on, then off."""
+    out = []
+    for fast in (True, False):
+        c = SimulatedController(axes=axes)
+        c._fast = fast
+        c.load(src, "both.bas")
+        c.run(seconds)
+        out.append(c)
+    return out
+
+
 def row_at(tr, tick: int) -> int:
     """Trace row of boundary ``tick`` (row k holds DPOS at the end of tick k)."""
     i = int(np.searchsorted(tr.ticks, tick))
@@ -72,9 +91,8 @@ def test_read_bit_reads_a_bit_of_a_vr_register():
 
 def test_read_bit_of_bit_32_is_refused_with_its_location():
     """p.116: bit numbers are 0-31."""
-    with pytest.raises(BasicError) as e:
-        run("x = 3\n? READ_BIT2(32, x)\n")
-    assert e.value.line == 2 and "0..31" in e.value.message
+    e = refused("x = 3\n? READ_BIT2(32, x)\n")
+    assert e.line == 2 and "0..31" in e.message
 
 
 # -- MOVE_PAUSE / MOVE_RESUME ----------------------------------------------------------------------
@@ -107,9 +125,8 @@ def test_move_pause_2_stops_where_the_mark_changes():
 
 def test_move_pause_with_mode_3_is_refused():
     """p.53: the modes are 0, 1 and 2."""
-    with pytest.raises(BasicError) as e:
-        run(STRAIGHT + "MOVE(10)\nMOVE_PAUSE(3)\n")
-    assert "0, 1 or 2" in e.value.message
+    e = refused(STRAIGHT + "MOVE(10)\nMOVE_PAUSE(3)\n")
+    assert "0, 1 or 2" in e.message
 
 
 def test_a_paused_run_matches_the_same_run_without_the_pause_shifted_in_time():
@@ -187,9 +204,8 @@ def test_move_mark_counts_up_after_each_move_when_not_set():
 
 def test_read_backs_are_read_only():
     """p.140: MTYPE is an axis status (read only)."""
-    with pytest.raises(BasicError) as e:
-        run("MTYPE = 1\n")
-    assert "read-only" in e.value.message
+    e = refused("MTYPE = 1\n")
+    assert "read-only" in e.message
 
 
 # -- I/O -------------------------------------------------------------------------------------------
@@ -211,9 +227,8 @@ def test_op_with_a_range_writes_the_bits_under_the_mask_and_reads_them_back():
 
 def test_a_range_past_the_inputs_is_refused_with_the_allowed_range():
     """p.150: the channels are inputs of the controller (24 here)."""
-    with pytest.raises(BasicError) as e:
-        run("? IN(20, 30)\n")
-    assert "0..23" in e.value.message
+    e = refused("? IN(20, 30)\n")
+    assert "0..23" in e.message
 
 
 def test_invert_in_reads_back_whether_an_input_is_inverted():
@@ -235,9 +250,8 @@ def test_in_scan_and_in_event_report_edges_between_two_scans():
 
 def test_in_event_of_an_input_no_scan_covered_is_refused():
     """p.151: 'IONUM must be the input range of the IN_SCAN'."""
-    with pytest.raises(BasicError) as e:
-        run("a = IN_SCAN(0, 3)\n? IN_EVENT(9)\n")
-    assert e.value.line == 2 and "IN_SCAN" in e.value.message
+    e = refused("a = IN_SCAN(0, 3)\n? IN_EVENT(9)\n")
+    assert e.line == 2 and "IN_SCAN" in e.message
 
 
 # -- CRC16, VERSION, EQV ---------------------------------------------------------------------------
@@ -260,18 +274,16 @@ def test_crc16_of_an_array_matches_pymodbus():
 
 def test_crc16_with_the_ccitt_polynomial_is_refused_as_not_modelled():
     """p.114 allows $1021 but shows no result for it: refused, not guessed."""
-    with pytest.raises(BasicError) as e:
-        run("? CRC16(TABLE, 0, 4, $FFFF, $1021)\n")
-    assert "not modelled" in e.value.message
+    e = refused("? CRC16(TABLE, 0, 4, $FFFF, $1021)\n")
+    assert "not modelled" in e.message
 
 
 def test_version_is_readable_and_read_only():
     """p.176: VAR1 = VERSION (system status)."""
     _, tr = run("? VERSION > 0\n")
     assert tr.console == ["-1"]
-    with pytest.raises(BasicError) as e:
-        run("VERSION = 3\n")
-    assert "read-only" in e.value.message
+    e = refused("VERSION = 3\n")
+    assert "read-only" in e.message
 
 
 @pytest.mark.parametrize("a,b", [(0, 0), (0, 1), (1, 0), (1, 1), (12, 10), (-1, 5)])
@@ -297,21 +309,14 @@ def test_timer_stop_stops_a_running_timer():
 
 def test_timer_number_3_is_refused():
     """p.186: 'there are currently 3 global timers' (0-2)."""
-    with pytest.raises(BasicError) as e:
-        run("TIMER_START(3, 10)\n")
-    assert "0..2" in e.value.message
+    e = refused("TIMER_START(3, 10)\n")
+    assert "0..2" in e.message
 
 
 def test_a_timer_wait_gives_the_same_trace_with_and_without_the_streaming_shortcut():
     """p.186 with the fast path: a timer event may not be skipped while PT moves stream."""
     src = "BASE(0)\nTIMER_START(0, 37)\n" + "MOVE_PT(5, 1)\n" * 20 + "WAIT UNTIL TIMER_IFEND(0)\nOP(0, ON)\n? DPOS(0)\n"
-    out = []
-    for fast in (True, False):
-        c = SimulatedController(axes=1)
-        c._fast = fast
-        c.load(src, "t.bas")
-        tr = c.run(2)
-        out.append((tr.console, c.console_ticks, tr.dpos.tolist()))
+    out = [(c.console, c.console_ticks, c.trace.dpos.tolist()) for c in both_ways(src, 2)]
     assert out[0] == out[1] and out[0][1] == [37]
 
 
@@ -363,29 +368,21 @@ def test_trigger_captures_the_scope_channel_into_table():
 def test_a_capture_is_the_same_with_and_without_the_streaming_shortcut():
     """p.175: the capture may not depend on how the simulator advances time (differential)."""
     src = "BASE(0)\nSCOPE(ON, 3, 0, 49, DPOS(0))\nTRIGGER\n" + "".join(f"MOVE_PT(7, {d})\n" for d in range(-20, 20))
-    caps = []
-    for fast in (True, False):
-        c = SimulatedController(axes=1)
-        c._fast = fast
-        c.load(src, "s.bas")
-        c.run(2)
-        caps.append((c.table[:50].tolist(), c.scope_capture()))
+    caps = [(c.table[:50].tolist(), c.scope_capture()) for c in both_ways(src, 2)]
     assert caps[0] == caps[1]
     assert len(caps[0][1][1]) == 50 and caps[0][0][-1] != 0  # the region filled (the run is 280 ticks)
 
 
 def test_scope_with_two_channels_is_refused_as_undocumented():
     """The TABLE layout of several channels is not documented (manual V2.7 has no SCOPE entry)."""
-    with pytest.raises(BasicError) as e:
-        run("SCOPE(ON, 1, 0, 99, DPOS(0), DPOS(1))\n")
-    assert "not documented" in e.value.message and e.value.line == 1
+    e = refused("SCOPE(ON, 1, 0, 99, DPOS(0), DPOS(1))\n")
+    assert "not documented" in e.message and e.line == 1
 
 
 def test_scope_channel_that_is_not_an_axis_parameter_is_refused_at_compile_time():
     """Only axis parameters are modelled as channels."""
-    with pytest.raises(BasicError) as e:
-        run("x = 1\nSCOPE(ON, 1, 0, 99, x)\n")
-    assert e.value.line == 2 and "axis parameter" in e.value.message
+    e = refused("x = 1\nSCOPE(ON, 1, 0, 99, x)\n")
+    assert e.line == 2 and "axis parameter" in e.message
 
 
 def test_trigger_without_scope_is_recorded_and_captures_nothing():
@@ -401,10 +398,9 @@ def test_arrays_past_the_controller_memory_are_refused_at_their_declaration():
     from hil.zbasic import names as N
 
     src = "".join(f"DIM a{i}(1000000)\n" for i in range(1000))
-    with pytest.raises(BasicError) as e:
-        run(src)
+    e = refused(src)
     first_too_many = N.ARRAY_SPACE // 1_000_000 + 1
-    assert e.value.line == first_too_many and f"{N.ARRAY_SPACE}" in e.value.message
+    assert e.line == first_too_many and f"{N.ARRAY_SPACE}" in e.message
 
 
 def test_arrays_that_fit_the_controller_memory_are_accepted():
@@ -424,9 +420,8 @@ def test_servo_is_a_stored_axis_parameter():
 
 def test_scope_on_without_its_settings_is_refused():
     """What SCOPE(ON) alone reuses is not documented: refused, not guessed."""
-    with pytest.raises(BasicError) as e:
-        run("SCOPE(ON)\n")
-    assert "settings" in e.value.message
+    e = refused("SCOPE(ON)\n")
+    assert "settings" in e.message
 
 
 def test_scope_channel_may_be_a_read_back():
@@ -438,9 +433,8 @@ def test_scope_channel_may_be_a_read_back():
 def test_in_scan_inside_wait_until_is_refused_at_compile_time():
     """p.151: every IN_SCAN is a scan; a WAIT UNTIL condition is evaluated again each tick, so a scan
     there would consume the edges it reports (refused with the location; a loop is the manual's form)."""
-    with pytest.raises(BasicError) as e:
-        run("x = 1\nWAIT UNTIL IN_SCAN(0, 3)\n")
-    assert e.value.line == 2 and "loop" in e.value.message
+    e = refused("x = 1\nWAIT UNTIL IN_SCAN(0, 3)\n")
+    assert e.line == 2 and "loop" in e.message
 
 
 def test_in_scan_in_a_loop_sees_an_edge_once():
@@ -503,9 +497,8 @@ def test_following_error_is_zero_and_its_limits_are_stored():
 
 def test_fe_is_read_only():
     """p.132: FE is an axis status."""
-    with pytest.raises(BasicError) as e:
-        run("FE = 1\n")
-    assert "read-only" in e.value.message
+    e = refused("FE = 1\n")
+    assert "read-only" in e.message
 
 
 def test_op_of_one_value_sets_the_outputs_from_its_bits():
@@ -538,11 +531,5 @@ def test_read_backs_are_the_same_with_and_without_the_streaming_shortcut():
            + "WAIT IDLE\nSTOPTASK 1\nEND\n"
            "SUB watch()\n  WHILE 1\n    ? MTYPE(0), NTYPE(0), ENDMOVE(1), ENDMOVE_BUFFER(0), REMAIN(0), VP_SPEED(0), "
            "MSPEED(1), MOVES_BUFFERED(0), VECTOR_BUFFERED(1)\n    DELAY 3\n  WEND\nEND SUB\n")
-    out = []
-    for fast in (True, False):
-        c = SimulatedController(axes=2)
-        c._fast = fast
-        c.load(src, "rb.bas")
-        c.run(1)
-        out.append((c.console, c.console_ticks))
+    out = [(c.console, c.console_ticks) for c in both_ways(src, 1, axes=2)]
     assert out[0] == out[1] and len(out[0][0]) > 25
