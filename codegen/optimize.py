@@ -506,17 +506,7 @@ def run_study(
     """
     import optuna
 
-    if trials < 1:
-        raise ParameterError(f"trials must be >= 1, got {trials!r}")
-    if workers < 1 or workers > 64:
-        raise ParameterError(f"workers must be 1 .. 64, got {workers!r}")
-    store = open_store(storage) if isinstance(storage, str) else storage
-    if workers > 1 and store.kind == "sqlite":
-        raise ParameterError("--workers > 1 needs a journal file or an RDB storage (SQLite locks under concurrent "
-                             "writers); use journal:PATH or postgresql://...")
-    for line in store.notes:
-        if notes is not None:
-            notes(line)
+    store = _open_for_run(storage, trials, workers, notes)
     name = study_name or default_study_name(config)
     with run_lock(store):
         study = open_study(config, store, name)
@@ -549,6 +539,21 @@ def run_study(
         _run_workers(robot, config, store.url, name, remaining, trials, workers, lambda: finished(study), report)
         report()
         return optuna.load_study(study_name=name, storage=store.storage)
+
+
+def _open_for_run(storage: str | Store, trials: int, workers: int, notes: Callable[[str], None] | None) -> Store:
+    """Check the run's counts, open its store and pass on what opening it repaired."""
+    if trials < 1:
+        raise ParameterError(f"trials must be >= 1, got {trials!r}")
+    if workers < 1 or workers > 64:
+        raise ParameterError(f"workers must be 1 .. 64, got {workers!r}")
+    store = open_store(storage) if isinstance(storage, str) else storage
+    if workers > 1 and store.kind == "sqlite":
+        raise ParameterError("--workers > 1 needs a journal file or an RDB storage (SQLite locks under concurrent "
+                             "writers); use journal:PATH or postgresql://...")
+    for line in store.notes if notes is not None else ():
+        notes(line)
+    return store
 
 
 def _run_workers(robot: Robot, config: StudyConfig, url: str, name: str, remaining: int, trials: int,
