@@ -166,3 +166,18 @@ def test_hil_serial_via_modbus_with_truncated_replies_after_the_flag_is_exit_1(t
         r = entry_run("hil", "serial", trot, "--via", "modbus", "--ip", f"127.0.0.1:{ep.port}")
     assert r.returncode == 1, r.stderr
     assert r.stderr.count("\n") == 1 and "the start flag was written, so the program may be running" in r.stderr
+
+
+def test_a_peer_that_stops_answering_after_the_start_flag_is_exit_1_not_2():
+    url, ep = _player_sim()
+    table = generated("player")["table"]
+    real = ep.server.modbus.try_frame
+
+    def mute_after_flag(buf):
+        used, reply = real(buf)
+        return used, (None if int(ep.server.c.modbus_regs[MAP.flag_reg]) == MAP.flag_start else reply)
+
+    ep.server.modbus.try_frame = mute_after_flag
+    with pytest.raises(VerifyError, match="the start flag was written, so the player may be playing") as err:
+        upload_table(table.positions, table.dt_ticks, url, baud=115200, timeout=0.1, retries=0)
+    assert err.value.exit_code == 1

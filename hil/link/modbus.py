@@ -346,14 +346,25 @@ def upload_table(positions: np.ndarray, ticks_per_row: int, port_url: str, *, ba
             if progress:
                 progress(done, 2 * total)
         if start:
-            bus.write(modbus_map.flag_reg, [modbus_map.flag_start])
-            if release_reg is not None and bus.read(release_reg, 1)[0] != 1:
-                bus.write(release_reg, [1])  # C1: the player starts only once released
-            _wait_taken(bus, modbus_map, unit, start_timeout)
+            _start_player(bus, modbus_map, unit, start_timeout, release_reg)
         return ModbusUploadResult(rows=pos.shape[0], axes=pos.shape[1], registers=total,
                                   seconds=time.monotonic() - t0, verified=True, started=start)
     finally:
         bus.close()
+
+
+def _start_player(bus: _Bus, modbus_map: ModbusMap, unit: int, timeout: float, release_reg: int | None) -> None:
+    """Set the start flag, release a C1 player, wait for it to take the job. From the flag write on
+    (it may have arrived even if its reply did not), a peer that stops answering is a
+    :class:`VerifyError` (exit 1): the player may be playing, the upload's outcome is unknown."""
+    try:
+        bus.write(modbus_map.flag_reg, [modbus_map.flag_start])
+        if release_reg is not None and bus.read(release_reg, 1)[0] != 1:
+            bus.write(release_reg, [1])  # C1: the player starts only once released
+        _wait_taken(bus, modbus_map, unit, timeout)
+    except NoReplyError as exc:
+        raise VerifyError(f"{exc}; the start flag was written, so the player may be playing: check the "
+                          "controller") from None
 
 
 def _wait_taken(bus: _Bus, modbus_map: ModbusMap, unit: int, timeout: float) -> None:
