@@ -331,3 +331,23 @@ def test_tostr_out_of_its_bounds_is_a_located_runtime_error(call, words):
     with pytest.raises(BasicError) as ei:
         c.run(0.1)
     assert (ei.value.filename, ei.value.line) == ("t.bas", 2) and words in ei.value.message
+
+
+def test_computed_text_goes_into_an_array_with_its_terminating_zero():
+    """buf = "id " + TOSTR(n, 3): the bytes of the text and a 0, as buf = "text" writes a literal."""
+    assert run('DIM buf(20), n\nn = 7\nbuf = "id " + TOSTR(n, 3)\n?buf\n?STRLEN(buf)\nbuf = buf + "!"\n?buf\n') == \
+        ["id   7", "6", "id   7!"]
+
+
+def test_computed_text_too_long_for_its_array_is_a_located_runtime_error():
+    from hil.zbasic import BasicError
+    c = SimulatedController()
+    c.load('DIM b(3)\nb = "abc" + 1\n', "t.bas")
+    with pytest.raises(BasicError) as ei:
+        c.run(0.1)
+    assert ei.value.line == 2 and "too small for a text of 4 bytes" in ei.value.message
+
+
+def test_a_number_assigned_to_an_array_without_an_index_is_refused():
+    e = error_of("DIM b(3)\nb = 1\n")
+    assert (e.line, e.col) == (2, 1) and "array B needs an index" in e.message

@@ -142,8 +142,8 @@ _TEXT_FUNCTIONS = {"TIME$": (0, 0), "TOSTR": (1, 3), "CHR": (1, 1), "HEX": (1, 1
 #: comparisons of two text values (bytes compare as the controller's STRCOMP does: byte by byte)
 _TEXT_COMPARE = {"=": "==", "<>": "!=", "<": "<", ">": ">", "<=": "<=", ">=": ">="}
 _TEXT_NOT_NUMBER = ("text (a string) is not a number here: text may be printed (PRINT, TRACE), joined with +, "
-                    "compared with text or converted with VAL(text); a string in quotes may be assigned to an "
-                    "array or name a file of RUN/STOP")
+                    "compared with text, converted with VAL(text) or assigned to an array (buf = text); a "
+                    "string in quotes may name a file of RUN/STOP")
 
 
 def _fast_table_lines(src: str) -> tuple[str, dict[int, tuple[str, list[float]]]]:
@@ -1248,6 +1248,9 @@ class _Compiler:
                                         f" ({len(data)} bytes and the terminating 0)")
             self.emit(st, "let_text", (arr[0], arr[1]), data)
             return
+        if len(vals) == 1 and not parens and axis_node is None and self.lookup_array(name) is not None:
+            self.let_computed_text(st, ref, name, vals[0])
+            return
         evals = [self.expr(v) for v in vals]
         if name in N.AXIS_PARAMS:
             p = N.AXIS_PARAMS[name]
@@ -1319,6 +1322,17 @@ class _Compiler:
         if var is None:
             raise self.err(ref, f"unknown name {name}")
         self.emit(st, "let", var, val)
+
+    def let_computed_text(self, st: Tree, ref: Tree, name: str, node: Any) -> None:
+        """``buf = "id " + TOSTR(n)``: a computed text value into an array (its bytes and a terminating 0,
+        as ``buf = "text"`` writes a literal).  Like SCAN_EVENT's state, the array is written by a helper
+        of the expression (``_settext``); its value, 0, goes to a hidden slot of the unit."""
+        e = self._operand(node)
+        if not e.text:
+            raise self.err(ref, f"array {name} needs an index (or a text value: {name} = \"text\")")
+        arr = self.lookup_array(name)
+        slot = self.unit.new_slot()
+        self.emit(st, "let", ("L", slot), Expr(f"_settext({arr[0]}[{arr[1]}], {e.src})", e.dep))
 
     def st_call(self, st: Tree) -> None:
         ref = st.children[0]

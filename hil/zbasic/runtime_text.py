@@ -93,6 +93,17 @@ def _hms(seconds: float) -> bytes:
     return f"{s // 3600:02d}:{s // 60 % 60:02d}:{s % 60:02d}".encode("ascii")
 
 
+def _settext(arr: list, text: bytes) -> float:
+    """``arr = text``: the bytes of ``text`` and a terminating 0 into the array ``arr``; returns 0."""
+    if len(text) + 1 > len(arr):
+        raise BasicRuntimeError(f"an array of {len(arr)} elements is too small for a text of {len(text)} bytes "
+                                f"and the terminating 0")
+    for j, b in enumerate(text):
+        arr[j] = float(b)
+    arr[len(text)] = 0.0
+    return 0.0
+
+
 #: the helpers compiled text expressions call (merged into ``runtime_math.ENV``)
 TEXT_HELPERS: dict[str, object] = {"_cat": _cat, "_tostr": _tostr, "_val": _val, "_chr": _chr, "_hex": _hex,
-                                   "_hms": _hms, "_tb": text_bytes}
+                                   "_hms": _hms, "_tb": text_bytes, "_settext": _settext}
