@@ -121,6 +121,16 @@ def test_a_failing_command_returns_the_command_error_code(session):
     assert reply_fields(reply)[2] == ze.ERR_COMMAND
 
 
+def test_a_failing_command_line_fails_in_the_ack_of_its_text(session):
+    assert reply_fields(session.feed(vendor(2, 1, b"?NO_SUCH_NAME(1)\x00"), 0.0))[2] == ze.ERR_COMMAND
+
+
+def test_a_failed_line_leaves_no_error_for_the_next_calls_output_polls(session):
+    session.feed(vendor(2, 1, b"?NO_SUCH_NAME(1)\x00"), 0.0)  # ZMC_ExecuteNoAck: nobody polls
+    cmd, seq, err, data = reply_fields(session.feed(vendor(4, 2), 0.0))
+    assert err == 0 and data[0] == 2 and b"NO_SUCH_NAME" in data
+
+
 def test_an_assignment_then_a_query_see_the_same_controller(session):
     session.feed(vendor(2, 1, b"VR(3)=5*5\x00"), 0.0)
     session.feed(vendor(4, 2), 0.0)

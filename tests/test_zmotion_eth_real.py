@@ -75,6 +75,9 @@ def _library_calls(lib_path: str, zar_hex: str, out: "multiprocessing.Queue") ->
     got["execute_max"] = text(lib.ZMC_Execute, h, b"?*max")
     got["direct_1_plus_2"] = text(lib.ZMC_DirectCommand, h, b"?1+2")
     got["execute_dpos"] = text(lib.ZMC_Execute, h, b"?DPOS(0)")
+    got["no_ack_failing"] = lib.ZMC_ExecuteNoAck(h, b"?NO_SUCH_NAME(1)", 2000)
+    got["execute_after_failure"] = text(lib.ZMC_Execute, h, b"?1+2")
+    got["execute_failing"] = text(lib.ZMC_Execute, h, b"?NO_SUCH_NAME(1)")
     got["assign_table"] = text(lib.ZMC_Execute, h, b"TABLE(5)=2.5")
     got["second_handle_table"] = text(lib.ZMC_DirectCommand, h2, b"?TABLE(5)")
     regs = (ctypes.c_uint16 * 2)(1234, 4321)
@@ -221,6 +224,12 @@ def test_execute_max_answers_the_controller_limits(calls):
     assert rc == 0
     names = {line.split(":")[0].strip() for line in text.splitlines() if line.strip()}
     assert {"max_axis", "max_table", "max_modbusreg"} <= names
+
+
+def test_a_failing_command_fails_the_call_and_not_the_next_one(calls):
+    assert calls["no_ack_failing"] == 2001
+    assert calls["execute_after_failure"] == [0, "3\r\n"]
+    assert calls["execute_failing"][0] == 2001
 
 
 def test_direct_command_answers_the_bare_value(calls):

@@ -138,7 +138,6 @@ class EthSession:
     last_rx: float = 0.0
     line: bytearray = field(default_factory=bytearray)
     output: bytearray = field(default_factory=bytearray)
-    output_err: int = 0
     download: _Download | None = None
     replies: "OrderedDict[tuple[int, int, bytes], bytes]" = field(default_factory=OrderedDict)
     closed: str | None = None
@@ -227,34 +226,32 @@ class EthSession:
         """Forget what an earlier client left: command line, output, download, replies."""
         self.line.clear()
         self.output.clear()
-        self.output_err = 0
         self.download = None
         self.replies.clear()
 
     # ------------------------------------------------------------------ command line
-    def run_lines(self) -> None:
-        """Run every complete command line held (ended by LF or NUL); output joins :attr:`output`."""
+    def run_lines(self) -> int:
+        """Run every complete command line held (ended by LF or NUL); their output joins
+        :attr:`output`. Returns the first failing line's err (0 if none failed)."""
+        first_err = 0
         while True:
             cut = [i for i in (self.line.find(b"\n"), self.line.find(b"\x00")) if i >= 0]
             if not cut:
-                return
+                return first_err
             i = min(cut)
             text = bytes(self.line[:i]).decode("gb18030", "replace").strip()
             del self.line[:i + 1]
             if text:
                 err, answer = self.service.command(text)
-                self.output_err = self.output_err or err
+                first_err = first_err or err
                 room = MAX_OUTPUT - len(self.output)
                 self.output += answer[:max(0, room)]
 
-    def take_output(self) -> tuple[int, bytes]:
-        """The next part of the command output: (err, status + text), status 2 = all sent."""
+    def take_output(self) -> bytes:
+        """The next part of the command output: status + text, status 2 = all sent."""
         part = bytes(self.output[:TEXT_CHUNK])
         del self.output[:len(part)]
-        if self.output:
-            return 0, bytes([1]) + part
-        err, self.output_err = self.output_err, 0
-        return err, bytes([2]) + part
+        return bytes([1 if self.output else 2]) + part
 
 
 # ---------------------------------------------------------------------- message handlers
@@ -282,18 +279,18 @@ def _line_space(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[in
 
 
 def _line_text(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
+    # the line runs as its text arrives, so its err goes in this ack: an output poll cannot
+    # carry it (ZMC_Execute's first polls, which drop what they get, look the same)
     if len(s.line) + len(payload) > MAX_LINE:
         s.line.clear()
         s.output += b"error: command line longer than %d bytes\r\n" % MAX_LINE
-        s.output_err = ERR_COMMAND
-        return 0, b""
+        return ERR_COMMAND, b""
     s.line += payload
-    s.run_lines()
-    return 0, b""
+    return s.run_lines(), b""
 
 
 def _line_output(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
-    return s.take_output()
+    return 0, s.take_output()
 
 
 def _direct(s: EthSession, cmd: int, payload: bytes, now: float) -> tuple[int, bytes]:
