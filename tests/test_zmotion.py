@@ -226,7 +226,8 @@ def test_open_fails_when_no_controller_answers(fake_lib, bundles):
                          "--zmotion-lib", fake_lib, env={"ZMOTION_FAKE_ADDR": "127.0.0.1:1"})
     assert code == 1
     line = one_line(err)
-    assert "upload step 2" in line and "ZMC_OpenEth returned error 20004" in line
+    assert "upload step 2" in line and \
+        "ZMC_OpenEth returned error 20010: the connection to the controller could not be made" in line
 
 
 def test_a_drive_missing_on_the_bus_is_refused_by_the_program_and_nothing_moves(fake_lib, bundles):

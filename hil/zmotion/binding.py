@@ -89,12 +89,14 @@ class ZmotionError(ZmcGaitError):
 
 #: Our own words for codes the library's ZMC_GetErrcodeDescription has no text for (it returns
 #: NULL outside its table of 40; measured on both Linux builds). 2000x/3000x: the vendor header
-#: and helper source; 3402: what the 538k build returns when nothing answers its open (assumed
-#: meaning, from its 5 s wait).
+#: and helper source; 20010: what the 192k build returns when the connection cannot be made
+#: (measured with an unreachable address); 3402: what the 538k build returns when nothing
+#: answers its open (assumed meaning, from its 5 s wait).
 OWN_TEXT: dict[int, str] = {
     20002: "command longer than 1000 characters",
     20003: "the command or its reply timed out",
     20009: "invalid handle (closed, or never opened)",
+    20010: "the connection to the controller could not be made",
     20030: "the message buffer is too small",
     30000: "no acknowledgement from the controller",
     30001: "acknowledgement error",

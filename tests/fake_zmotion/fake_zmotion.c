@@ -47,7 +47,8 @@ typedef void *ZMC_HANDLE;
 /* codes of this fake (the real library's own codes are 20000+ and 30000+ too) */
 #define FAKE_ERR_NOT_INIT 20001   /* ZMC_LinuxLibInit not called */
 #define FAKE_ERR_CMD_TOO_LONG 20002
-#define FAKE_ERR_OPEN 20004       /* cannot connect */
+#define FAKE_ERR_OPEN 20010       /* what the real 192k build returns when it cannot connect (no text) */
+#define FAKE_ERR_NO_FILE 20014    /* the real code: "File not exist." */
 #define FAKE_ERR_REPLY_TIMEOUT 20003 /* the real code: command or reply timed out (no text) */
 #define FAKE_ERR_FILE 20011       /* the real code: "file error." (cannot read, wrong ending) */
 #define FAKE_ERR_NAME 20013       /* the real code: "File name too long." (over 25 bytes) */
@@ -76,9 +77,9 @@ static const struct { int32 code; const char *text; } g_errtext[] = {
     {0, "success"},
     {FAKE_ERR_NOT_INIT, "library not initialised: call ZMC_LinuxLibInit first (fake)"},
     {FAKE_ERR_CMD_TOO_LONG, "command longer than 1000 characters"},
-    {FAKE_ERR_OPEN, "cannot connect to the controller (fake: no simulator at ZMOTION_FAKE_ADDR)"},
     {FAKE_ERR_FILE, "file error."},
     {FAKE_ERR_NAME, "File name too long."},
+    {FAKE_ERR_NO_FILE, "File not exist."},
     {FAKE_ERR_ZPJ, "zpj buffer was not made by ZMC_MakeOneFileZpj"},
     {FAKE_ERR_NOACK, "no ack from the controller"},
     {FAKE_ERR_ACK, "ack error"},
@@ -407,7 +408,7 @@ int32 ZMC_MakeOneFileZpj(void *pZpjBuff, char *pBasDir, const char *pBasfilename
         return FAKE_ERR_FILE;
     FILE *fp = fopen(pBasfilename, "rb");
     if (!fp)
-        return FAKE_ERR_FILE;
+        return FAKE_ERR_NO_FILE;
     fclose(fp);
     size_t n = strlen(pBasfilename);
     if (n + sizeof ZPJ_MAGIC + 1 > ZPJ_BUF)

@@ -93,8 +93,8 @@ typedef uint8_t uint8;
 #define ERR_CMD_TOO_LONG 20002
 #define ERR_UNKNOWN_NAME 2033
 #define ERR_NOT_ONLINE 2082
-#define ERR_NO_FILE 20008
-#define ERR_HANDLE 20010
+#define ERR_NO_FILE 20014       /* the real table: "File not exist." */
+#define ERR_HANDLE 20009        /* the real code: invalid handle (no text in the real table) */
 #define ERR_FILE 20011          /* the real table: "file error." */
 #define ERR_NAME_TOO_LONG 20013 /* the real table: "File name too long." */
 #define MAX_NAME 25             /* bytes of a file name ZMC_MakeOneFileZpj takes */
@@ -211,8 +211,7 @@ const char *ZMC_GetErrcodeDescription(int32 code) {
     case ERR_CMD_TOO_LONG: return "command longer than 1000 characters";
     case ERR_UNKNOWN_NAME: return "unknown name";
     case ERR_NOT_ONLINE: return "command not allowed online";
-    case ERR_NO_FILE: return "file not found";
-    case ERR_HANDLE: return "invalid handle";
+    case ERR_NO_FILE: return "File not exist.";
     case ERR_FILE: return "file error.";
     case ERR_NAME_TOO_LONG: return "File name too long.";
     default: return NULL; /* as the real library: codes outside its table have no text */
