@@ -533,3 +533,11 @@ def test_read_backs_are_the_same_with_and_without_the_streaming_shortcut():
            "MSPEED(1), MOVES_BUFFERED(0), VECTOR_BUFFERED(1)\n    DELAY 3\n  WEND\nEND SUB\n")
     out = [(c.console, c.console_ticks) for c in both_ways(src, 1, axes=2)]
     assert out[0] == out[1] and len(out[0][0]) > 25
+
+
+def test_in_scan_as_a_statement_scans_like_the_function():
+    """p.151: instruction grammar IN_SCAN([channel1], [channel2]); IN_EVENT then reads the edges."""
+    c = SimulatedController(axes=1)
+    c.load("IN_SCAN(0, 7)\nDELAY 10\nIN_SCAN(0, 7)\n? IN_EVENT(5), IN_EVENT(6)\n", "s.bas")
+    c.run(1, inputs=[(0.005, 5, 1)])
+    assert c.console == ["1\t0"]
