@@ -353,3 +353,9 @@ def test_sim_serve_exits_1_when_its_line_transport_ends_without_an_error(monkeyp
     monkeypatch.setattr(srv.TcpServer, "_run", lambda self: None)  # the pump thread returns at once
     r = entry_run("sim", "serve", "--tcp", "0")
     assert r.returncode == 1 and "the served line ended" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_stray_unit_byte_does_not_hold_up_the_zgl_line_after_it():
+    server = LinkServer()
+    reply = server.feed(b"\x01" + b"garbage line\n", time.monotonic())
+    assert reply and reply[:1] == b"N"  # the line protocol saw the line at once (and refused it)

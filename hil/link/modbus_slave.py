@@ -304,7 +304,9 @@ class ModbusSlave:
         for size in range(4, min(len(buf), MAX_RTU_FRAME) + 1):
             if FramerRTU.check_CRC(buf[:size - 2], (buf[size - 2] << 8) | buf[size - 1]):
                 return size
-        return 1 if len(buf) >= MAX_RTU_FRAME else 0  # no frame in 256 bytes: resynchronise
+        # no frame in 256 bytes, or a stray unit byte before a ZGL/1 line (a newline follows and no
+        # CRC matches): drop the byte and resynchronise, so that the line is not held up
+        return 1 if len(buf) >= MAX_RTU_FRAME or b"\n" in buf[2:] else 0
 
     def try_frame(self, buf: bytes) -> tuple[int, bytes | None]:
         """Handle one request at the start of ``buf``.
