@@ -217,3 +217,12 @@ def test_sim_serve_without_any_transport_names_zmotion_eth_as_a_choice():
     from test_cli_core import one_line_error
 
     assert "--zmotion-eth ADDR alone" in one_line_error(run_entry("sim", "serve"))
+
+
+def test_a_udp_peer_that_goes_quiet_is_forgotten_after_the_idle_time(eth):
+    with udp_client(eth) as u:
+        u.send(frame(OPEN_538K))
+        u.recv(4096)
+        assert eth.sessions == 1
+        assert wait_until(lambda: eth.sessions == 0, limit=eth.idle_timeout + WAIT)
+        assert eth.stats["dropped_idle"] == 1
