@@ -122,7 +122,7 @@ def test_a_bare_name_not_in_the_current_folder_is_not_looked_up_in_ld_library_pa
         locate("libzmotion.so", env={}, platform="linux")
 
 
-def test_library_errors_carry_the_code_and_the_library_text(fake_lib, monkeypatch):
+def test_library_errors_carry_the_code_and_what_the_controller_answered(fake_lib, monkeypatch):
     from hil.zmotion.binding import ZmotionError
     from hil.zmotion.session import load
 
@@ -132,7 +132,11 @@ def test_library_errors_carry_the_code_and_the_library_text(fake_lib, monkeypatc
             with pytest.raises(ZmotionError) as info:
                 conn.execute("?NO_SUCH_NAME")
             assert info.value.code == 2033
-            assert "ZMC_Execute returned error 2033: unknown name" in str(info.value)
+            # the library has no text for a controller's code (as the real one): its reply says why
+            msg = str(info.value)
+            assert msg.startswith("ZMC_Execute returned error 2033: error 2033 ('?NO_SUCH_NAME': ")
+            assert "NO_SUCH_NAME" in info.value.detail.partition(":")[2]
+            assert lib.describe(20011) == "file error."  # and the library's own text where it has one
         assert door.opens == [("com", "/dev/ttyS10", "115200 8 0 1")]
 
 
@@ -205,9 +209,9 @@ def test_upload_rom_uses_make_zar_and_down2_then_resume(fake_lib, bundles):
 
 # ----------------------------------------------------------------------------- upload: each failure
 @pytest.mark.parametrize("faults, step, words", [
-    ("open=3010", 2, "ZMC_OpenCom returned error 3010: connection refused by the controller"),
+    ("open=20005", 2, "ZMC_OpenCom returned error 20005: Connect too many."),
     ("max_table=100", 2, "does not fit"),
-    ("download=3001", 3, "ZMC_MakeZarAndRamRun2 returned error 3001"),
+    ("download=20031", 3, "ZMC_MakeZarAndRamRun2 returned error 20031: Controller is Locked."),
     ("state=0", 4, "controller state 0 (stopped), not 1 (running)"),
     ("banner=bad", 5, "is not the manifest's pulse table sha256="),
     ("table=17:1", 6, "TABLE(17) = "),

@@ -41,8 +41,8 @@ ERR_OK = 0
 ERR_SYNTAX = 2001
 ERR_UNKNOWN_NAME = 2033
 ERR_NOT_ONLINE = 2082
-ERR_DOWNLOAD_REFUSED = 3001
-ERR_OPEN_REFUSED = 3010
+ERR_DOWNLOAD_REFUSED = 20031  #: the real library's "Controller is Locked."
+ERR_OPEN_REFUSED = 20005      #: the real library's "Connect too many."
 ERR_BAD_CALL = 30002
 
 _SHA = re.compile(rb"sha256=([0-9a-fA-F]{64})")
@@ -62,7 +62,7 @@ class DoorFaults:
 
     @classmethod
     def parse(cls, spec: str | None) -> "DoorFaults":
-        """``open=20004,download=3001,state=0,banner=bad,table=17:1,max_table=100``."""
+        """``open=20005,download=20031,state=0,banner=bad,table=17:1,max_table=100``."""
         f = cls()
         for part in (spec or "").split(","):
             part = part.strip()

@@ -52,7 +52,7 @@ typedef void *ZMC_HANDLE;
 #define FAKE_ERR_REPLY_TIMEOUT 20003 /* the real code: command or reply timed out (no text) */
 #define FAKE_ERR_FILE 20011       /* the real code: "file error." (cannot read, wrong ending) */
 #define FAKE_ERR_NAME 20013       /* the real code: "File name too long." (over 25 bytes) */
-#define FAKE_ERR_ZPJ 20007        /* zpj buffer not made by ZMC_MakeOneFileZpj */
+#define FAKE_ERR_ZPJ 30002        /* zpj buffer not made by ZMC_MakeOneFileZpj: a bad parameter */
 #define FAKE_ERR_HANDLE 20009     /* the real code: invalid handle (no text) */
 #define FAKE_MAX_NAME 25
 #define FAKE_MAX_FOLDER 1000
@@ -73,22 +73,17 @@ struct fake_handle {
 static int g_inited = 0;
 static uint32 g_baud = 38400, g_bytesize = 8, g_parity = 0, g_stopbits = 1;
 
+/* The texts the real library (the public 192k Linux build) has for the codes this fake returns;
+ * every other code has none there (NULL), and none here: 20002, 20003, 20009, 20010, 30000-30002,
+ * and the controller's own codes the simulator answers online commands with (2001, 2033, 2082). */
 static const struct { int32 code; const char *text; } g_errtext[] = {
-    {0, "success"},
-    {FAKE_ERR_NOT_INIT, "library not initialised: call ZMC_LinuxLibInit first (fake)"},
-    {FAKE_ERR_CMD_TOO_LONG, "command longer than 1000 characters"},
+    {0, "No error"},
+    {FAKE_ERR_NOT_INIT, "Unknown error."},
+    {20005, "Connect too many."},
     {FAKE_ERR_FILE, "file error."},
     {FAKE_ERR_NAME, "File name too long."},
     {FAKE_ERR_NO_FILE, "File not exist."},
-    {FAKE_ERR_ZPJ, "zpj buffer was not made by ZMC_MakeOneFileZpj"},
-    {FAKE_ERR_NOACK, "no ack from the controller"},
-    {FAKE_ERR_ACK, "ack error"},
-    {FAKE_ERR_PARAM, "bad parameter"},
-    {2033, "unknown name"},
-    {2082, "command not allowed online"},
-    {3001, "controller refused the download (locked or busy)"},
-    {3002, "program error on the controller"},
-    {3010, "connection refused by the controller"},
+    {20031, "Controller is Locked."},
 };
 
 const char *ZMC_GetErrcodeDescription(int32 code)
