@@ -240,13 +240,13 @@ def test_an_error_state_stops_at_step_4(lib, trot):
 # ----------------------------------------------------------------------------- error codes
 def test_an_open_error_carries_its_code_and_description(lib, trot):
     line = failed(upload(lib, trot, env={"ALT_OPEN_ERR": 30000}), 2)
-    assert "ZMC_OpenEth returned error 30000: no ack from the controller" in line
+    assert "ZMC_OpenEth returned error 30000: no acknowledgement from the controller (zmc-gait's words" in line
 
 
 def test_a_download_error_carries_its_code_and_closes(lib, trot, tmp_path):
     log = tmp_path / "calls.log"
     line = failed(upload(lib, trot, env={"ALT_DOWN_ERR": 30001, "ALT_LOG": log}), 3)
-    assert "ZMC_MakeZarAndRamRun2 returned error 30001: ack error" in line
+    assert "ZMC_MakeZarAndRamRun2 returned error 30001: acknowledgement error (zmc-gait's words" in line
     assert log.read_text().splitlines()[-1].startswith("ZMC_Close")
 
 
@@ -264,7 +264,7 @@ def test_a_code_the_library_has_no_text_for_gets_our_own_words(lib, trot, code, 
 
 def test_an_online_command_error_stops_at_step_2(lib, trot):
     line = failed(upload(lib, trot, env={"ALT_EXEC_ERR": 2033}), 2)
-    assert "ZMC_Execute returned error 2033: unknown name" in line
+    assert "ZMC_Execute returned error 2033: error 2033 ('?*max'" in line  # no text for it: the code
 
 
 def test_the_release_uses_modbus_set4x_when_the_online_assignment_is_refused(lib, trot, tmp_path):

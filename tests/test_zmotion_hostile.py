@@ -211,7 +211,7 @@ def test_both_ways_of_awaiting_a_reply_give_the_same_answers_and_the_same_bound(
     monkeypatch.setenv("ALT_BLOCK", "state")
     monkeypatch.setenv("ALT_BLOCK_S", "30")
     with session.load(lib) as z, z.open_eth("127.0.0.1") as conn:
-        assert z.describe(30001) == "ack error"
+        assert z.describe(20013) == "File name too long."
         assert conn.execute("?*max").count("max_") > 3
         conn.set_timeout(100)
         t0 = time.monotonic()

@@ -204,13 +204,9 @@ const char *ZMC_GetErrcodeDescription(int32 code) {
         return line;
     }
     switch (code) {
-    case ERR_OK: return "success";
-    case ERR_NOACK: return "no ack from the controller";
-    case ERR_ACKERROR: return "ack error";
-    case ERR_PARAM: return "bad parameter";
-    case ERR_CMD_TOO_LONG: return "command longer than 1000 characters";
-    case ERR_UNKNOWN_NAME: return "unknown name";
-    case ERR_NOT_ONLINE: return "command not allowed online";
+    /* the real library's texts (the public 192k build's table); it has none for 30000-30002,
+     * 20002, 20009 or the controller's codes 2033 / 2082 */
+    case ERR_OK: return "No error";
     case ERR_NO_FILE: return "File not exist.";
     case ERR_FILE: return "file error.";
     case ERR_NAME_TOO_LONG: return "File name too long.";
