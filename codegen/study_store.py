@@ -127,6 +127,7 @@ class JournalCheck:
     records: int
     whole_bytes: int
     torn_bytes: int = 0
+    unterminated: bool = False  #: the last record is whole but its newline is missing
 
 
 def _bad_journal(path: Path, line_no: int, offset: int, why: str) -> ParameterError:
@@ -157,7 +158,17 @@ def check_journal(path: Path, data: bytes) -> JournalCheck:
         offset += len(line) + 1
     if tail and not (lines and (tail.startswith(_RECORD_START) or _RECORD_START.startswith(tail))):
         raise _bad_journal(path, len(lines) + 1, offset, f"is not JSON ({show_value(tail[:24])})")
+    if tail and _is_record(tail):  # a JSON object is valid only once complete: just its newline is missing
+        return JournalCheck(records=len(lines) + 1, whole_bytes=offset + len(tail), unterminated=True)
     return JournalCheck(records=len(lines), whole_bytes=offset, torn_bytes=len(tail))
+
+
+def _is_record(data: bytes) -> bool:
+    try:
+        rec = json.loads(data)
+    except ValueError:
+        return False
+    return isinstance(rec, dict) and isinstance(rec.get("op_code"), int)
 
 
 def _repair_journal(path: Path, lock: FlockLock) -> list[str]:
@@ -168,6 +179,12 @@ def _repair_journal(path: Path, lock: FlockLock) -> list[str]:
     try:
         data = path.read_bytes()
         found = check_journal(path, data)
+        if found.unterminated:
+            with open(path, "ab") as f:
+                f.write(b"\n")
+                f.flush()
+                os.fsync(f.fileno())
+            return [f"journal {path}: ended its whole last record with the newline a kill had cut off"]
         if not found.torn_bytes:
             return []
         with open(path, "r+b") as f:

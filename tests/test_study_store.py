@@ -336,3 +336,15 @@ def test_a_second_run_on_an_sqlite_file_in_use_is_refused_at_once(tmp_path):
     with ss.run_lock(store):
         with pytest.raises(ParameterError, match="sqlite .* is in use by another zmc-gait optimize run"):
             opt.run_study(ROBOT, _config(), trials=1, storage=url)
+
+
+def test_a_whole_last_record_without_its_newline_is_kept(tmp_path):
+    journal = tmp_path / "s.log"
+    storage = f"journal:{journal}"
+    opt.run_study(ROBOT, _config(), trials=2, storage=storage)
+    whole = journal.read_bytes()
+    journal.write_bytes(whole[:-1])  # the newline of the last record lost
+    notes: list[str] = []
+    study = opt.run_study(ROBOT, _config(), trials=2, storage=storage, notes=notes.append)
+    assert opt.finished(study) == 2 and journal.read_bytes().startswith(whole)  # nothing dropped or redone
+    assert len(notes) == 1 and "newline" in notes[0]
