@@ -218,3 +218,19 @@ def test_both_ways_of_awaiting_a_reply_give_the_same_answers_and_the_same_bound(
         with pytest.raises(session.LibraryDied, match=r"ZMC_GetState: the library did not return within 1\.2 s"):
             conn.state()
         assert time.monotonic() - t0 < 5
+
+
+@pytest.mark.parametrize("given", ["./libzmotion.so", "libzmotion.so", "."])
+def test_a_relative_library_name_loads_the_file_here_never_a_copy_on_ld_library_path(lib, trot, tmp_path, given):
+    here = tmp_path / "here"
+    elsewhere = tmp_path / "elsewhere"
+    here.mkdir()
+    elsewhere.mkdir()
+    (here / "libzmotion.so").write_bytes(lib.read_bytes())
+    compile_c(elsewhere, "#include <signal.h>\n"
+                         "__attribute__((constructor)) static void boom(void) { raise(SIGSEGV); }\n")
+    (elsewhere / "libhostile.so").rename(elsewhere / "libzmotion.so")  # the copy dlopen would search for
+    r = run_entry("upload", trot, "--via", "zmotion", "--ip", "127.0.0.1", "--zmotion-lib", given,
+                  cwd=here, env={"LD_LIBRARY_PATH": str(elsewhere)})
+    assert r.returncode == 0, r.stderr
+    assert "808 TABLE values read back equal" in r.stdout
