@@ -175,9 +175,11 @@ def test_a_folder_of_about_1_kib_aborts_the_real_library_in_its_own_process(work
     deep.mkdir(parents=True)
     (deep / "p.bas").write_bytes(b"PRINT 1\r\n")
     with load(works) as lib:
-        with pytest.raises(LibraryDied, match="killed by SIGABRT") as exc:  # "*** buffer overflow detected ***"
+        with pytest.raises(LibraryDied, match="killed by SIGABRT") as exc:
             lib.pack(deep / "p.bas", tmp_path / "p.zar")
-        assert "ZMC_MakeZar2" in str(exc.value)
+        assert str(exc.value).startswith("ZMC_MakeZar2: ")
+        # what it printed as it died, and only that (not its "DebugSwitch to 2!" of the load)
+        assert str(exc.value).endswith("during the call it printed: *** buffer overflow detected ***: terminated")
         assert lib.wedged() and lib.child.proc.returncode == -6
         with pytest.raises(LibraryDied, match="not called: the library process is gone"):
             lib.describe(0)  # every later call fails at once, without a new crash

@@ -122,6 +122,16 @@ class Noise:
                 self.head += chunk[:NOISE_KEEP - len(self.head)]
             self.tail = (self.tail + chunk)[-NOISE_KEEP:]
 
+    def since(self, mark: int, limit: int = 120) -> str:
+        """What was printed after the first ``mark`` bytes, as one short line ("" for nothing)."""
+        with self._lock:
+            tail, total = self.tail, self.total
+        new = total - mark
+        if new <= 0:
+            return ""
+        return short_text(tail[-min(new, len(tail)):].decode("utf-8", "replace"), limit,
+                          total=new if new > len(tail) else None)
+
     def text(self, limit: int = 120) -> str:
         """The output as one short line (its start, and its end when it was longer)."""
         with self._lock:
@@ -223,7 +233,9 @@ class Child:
             raise LoadFailed(f"cannot start the process that holds the Zmotion library ({sys.executable}): "
                              f"{short_text(str(exc))}") from None
         self._replies = REPLY_READER(self.proc.stdout)
-        threading.Thread(target=self._drain_noise, daemon=True, name="zmotion-output").start()
+        self._mark = 0  #: bytes the library had printed when the current request was sent
+        self._drainer = threading.Thread(target=self._drain_noise, daemon=True, name="zmotion-output")
+        self._drainer.start()
         self._finalizer = weakref.finalize(self, _reap, self.proc)
 
     def _drain_noise(self) -> None:
@@ -241,6 +253,7 @@ class Child:
             except subprocess.TimeoutExpired:
                 pass
         _reap(self.proc)
+        self._drainer.join(timeout=QUIT_LIMIT_S)  # what it printed as it died, to the end of the pipe
         rc = self.proc.returncode
         if how != "ended":
             reason = how
@@ -248,14 +261,15 @@ class Child:
             reason = f"the library process was killed by {_signal_name(rc)} inside the call"
         else:
             reason = f"the library process exited with code {rc} inside the call (the library called exit())"
-        said = self.noise.text()
+        said = self.noise.since(self._mark)
         self.dead = f"{reason} (in {call})"
-        return LibraryDied(call, reason + (f"; it printed: {said}" if said else ""))
+        return LibraryDied(call, reason + (f"; during the call it printed: {said}" if said else ""))
 
     def request(self, call: str, req: dict[str, Any], limit: float) -> Any:
         """Send ``req``; its ``ok`` value, else raise (the library's error, or :class:`LibraryDied`)."""
         if self.dead is not None:
             raise LibraryDied(call, f"not called: the library process is gone ({self.dead})")
+        self._mark = self.noise.total
         try:
             wire.write_frame(self.proc.stdin, req)
         except (OSError, ValueError):
