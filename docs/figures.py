@@ -96,7 +96,9 @@ def fig_hil_sim() -> str:
 
 
 def fig_physics() -> str:
-    return _block("zmc-gait physics --trajectory all", run_cli("physics", "--trajectory", "all"))
+    """The walk's main table (the per-leg figures and the assumptions follow it in the full output)."""
+    table = run_cli("physics", "--trajectory", "all").split("\n\n", 1)[0]
+    return _block("zmc-gait physics --trajectory all     # the first table of its output", table)
 
 
 def fig_track_example() -> str:
