@@ -260,7 +260,7 @@ class Child:
         elif rc is not None and rc < 0:
             reason = f"the library process was killed by {_signal_name(rc)} inside the call"
         else:
-            reason = f"the library process exited with code {rc} inside the call (the library called exit())"
+            reason = f"the library process exited with code {rc} inside the call"
         said = self.noise.since(self._mark)
         self.dead = f"{reason} (in {call})"
         return LibraryDied(call, reason + (f"; during the call it printed: {said}" if said else ""))
