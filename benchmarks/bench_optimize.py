@@ -59,7 +59,8 @@ class Timed:
 
 
 TABLE_ROWS = (
-    ("mean_slip_mm_per_step", "slip per step (path), mm"),
+    ("total_slip_mm_per_step", "total slip per step (stance + swing), mm"),
+    ("mean_slip_mm_per_step", "stance slip per step (path), mm"),
     ("mean_net_slip_mm_per_step", "slip per step (net), mm"),
     ("shortfall", "shortfall vs rolling no-slip"),
     ("cost_of_transport", "cost of transport"),
@@ -67,18 +68,19 @@ TABLE_ROWS = (
     ("peak_pitch_deg", "peak abs pitch, deg"),
     ("displacement_mm", "displacement, mm"),
     ("fell", "fell (runs)"),
+    ("valid", "walks as planned (runs)"),
 )
 
 
 def table(best: Path, terrains: list[str], seconds: float, also: list[Path] = ()) -> None:
-    from codegen.gait import get_gait
+    from codegen.gait import default_duty, get_gait
     from codegen.terrain import parse_terrain
     from codegen.trajectory import TrajectoryParams
 
     robot = default_robot()
     kind, values = opt.load_params_file(best)
     gait = get_gait("trot")
-    paper = TrajectoryParams(h1=robot.leg.h1, duty=gait.duty)
+    paper = TrajectoryParams(h1=robot.leg.h1, duty=default_duty(robot, gait))
     tuned = paper.with_(**values)
     entries = [(kind or "quintic", tuned), ("quintic", paper), ("cycloid", paper), ("cubic", paper)]
     labels = ["optimised " + (kind or "quintic"), "paper quintic", "cycloid", "cubic"]
@@ -98,16 +100,18 @@ def table(best: Path, terrains: list[str], seconds: float, also: list[Path] = ()
         print(f"| {spec} | " + " | ".join(labels) + " |")
         print("|---|" + "---|" * len(labels))
         for key, label in TABLE_ROWS:
-            if key == "fell":
-                cells = [f"{sum(bool(runs[p][i].fell) for p in runs)}/{n}" for i in range(len(entries))]
+            if key in ("fell", "valid"):
+                cells = [f"{sum(bool(getattr(runs[p][i], key)) for p in runs)}/{n}" for i in range(len(entries))]
             else:
                 cells = [f"{nom:.3g} [{lo:.3g} .. {hi:.3g}]" for nom, lo, _, hi in phys.spread(runs, key)]
             print(f"| {label} | " + " | ".join(cells) + " |")
-        for key, label in (("mean_slip_mm_per_step", "least slip (runs)"), ("cost_of_transport", "least energy (runs)")):
+        for key, label in (("total_slip_mm_per_step", "least total slip (valid runs)"),
+                           ("cost_of_transport", "least energy (valid runs)")):
             print(f"| {label} | " + " | ".join(f"{c}/{n}" for c in phys.rank_counts(runs, key)) + " |")
-        for key, label in (("mean_slip_mm_per_step", "slip"), ("cost_of_transport", "energy")):
-            # pairwise, run by run: how often the first column is below each other column
-            below = [sum(float(getattr(runs[p][0], key)) < float(getattr(runs[p][i], key)) for p in runs)
+        for key, label in (("total_slip_mm_per_step", "total slip"), ("cost_of_transport", "energy")):
+            # pairwise, run by run, both walks valid: how often the first column is below each other column
+            below = [sum(runs[p][0].valid and runs[p][i].valid
+                         and float(getattr(runs[p][0], key)) < float(getattr(runs[p][i], key)) for p in runs)
                      for i in range(len(entries))]
             print(f"| first column lower {label} (runs) | - | " + " | ".join(f"{c}/{n}" for c in below[1:]) + " |")
         print(f"\n({spec}: {time.perf_counter() - t0:.0f} s wall)\n", flush=True)

@@ -881,26 +881,29 @@ def _leg_figures(w: _Walk, i: int, name: str) -> tuple[LegFigures, list[Step], d
     swing = local < p.t_swing
     foot = w.sd[:, lay.foot_pos[i]:lay.foot_pos[i] + 3] / MM
     bottom = foot[:, 2] - w.foot_radius_mm - w.terrain.ground_height_mm(foot[:, 0], foot[:, 1])
-    cycle = np.floor((w.tm - offset) / p.period).astype(np.int64)
     lo, hi = MID_SWING
-    mid = swing & (local >= lo * p.t_swing) & (local < hi * p.t_swing)
+    at = lambda times: np.searchsorted(w.tm, times)  # noqa: E731  (tm rises: each phase is one slice)
+    slid_contact = np.where(contact, slid, 0.0)
     apex, loads, peaks, swing_slip = [], [], [], []
-    for c in np.unique(cycle[swing]):
+    k0 = math.ceil(-offset / p.period - 1e-9)
+    for c in range(k0, int(math.floor((w.seconds - offset) / p.period)) + 1):
         c0 = offset + c * p.period
-        if c0 < 0 or c0 + p.t_swing > w.seconds + 1e-9:
-            continue  # only complete swings
-        sel, msel = swing & (cycle == c), mid & (cycle == c)
-        apex.append(float(bottom[sel].max()))
-        loads.append(float(force[msel].mean()) / w.weight_n if msel.any() else 0.0)
-        peaks.append(float(force[msel].max()) / w.weight_n if msel.any() else 0.0)
-        swing_slip.append(float(slid[sel & contact].sum()))
+        if c0 + p.t_swing > w.seconds + 1e-9:
+            break  # only complete swings
+        a, m0, m1, b = at([c0, c0 + lo * p.t_swing, c0 + hi * p.t_swing, c0 + p.t_swing])
+        if b <= a:
+            continue
+        apex.append(float(bottom[a:b].max()))
+        loads.append(float(force[m0:m1].mean()) / w.weight_n if m1 > m0 else 0.0)
+        peaks.append(float(force[m0:m1].max()) / w.weight_n if m1 > m0 else 0.0)
+        swing_slip.append(float(slid_contact[a:b].sum()))
     steps = []
     for start in _stance_starts(offset, p, w.seconds):
-        sel = (w.tm >= start) & (w.tm < start + p.t_stance)
-        c = sel & contact
-        dx, dy = float(sx[c].sum() * h / MM), float(sy[c].sum() * h / MM)
-        steps.append(Step(name, round(start, 9), float(slid[c].sum()), math.hypot(dx, dy),
-                          float(c.sum() / max(1, int(sel.sum())))))
+        a, b = at([start, start + p.t_stance])
+        c = contact[a:b]
+        dx, dy = float(sx[a:b][c].sum() * h / MM), float(sy[a:b][c].sum() * h / MM)
+        steps.append(Step(name, round(start, 9), float(slid_contact[a:b].sum()), math.hypot(dx, dy),
+                          float(c.sum() / max(1, b - a))))
     nan = float("nan")
     stance_slip = float(np.mean([s.slip_mm for s in steps])) if steps else nan
     swing_mean = float(np.mean(swing_slip)) if swing_slip else nan
@@ -931,13 +934,16 @@ def _motor_figures(robot: Robot, w: _Walk) -> tuple[MotorFigures, ...]:
     from .kinematics import crank_jacobian
 
     out = []
-    q, qd, tau = (w.sd[:, list(ix)] for ix in (w.lay.joint_q, w.lay.joint_qdot, w.lay.joint_tau))
+    col = lambda ix, k: w.sd[:, ix[k]]  # noqa: E731  (a column view: no copy of the whole walk)
+    lay = w.lay
     for i, leg in enumerate(robot.legs):
-        j11, _, j21, j22 = crank_jacobian(q[:, 2 * i], q[:, 2 * i + 1], robot.linkage, robot.leg)
-        w_h, w_k = j11 * qd[:, 2 * i], j21 * qd[:, 2 * i] + j22 * qd[:, 2 * i + 1]
+        q1, q2 = col(lay.joint_q, 2 * i), col(lay.joint_q, 2 * i + 1)
+        qd1, qd2 = col(lay.joint_qdot, 2 * i), col(lay.joint_qdot, 2 * i + 1)
+        j11, _, j21, j22 = crank_jacobian(q1, q2, robot.linkage, robot.leg)
+        w_h, w_k = j11 * qd1, j21 * qd1 + j22 * qd2
         # tau_joint = J^T tau_crank with J = [[j11, 0], [j21, j22]]: solve the triangular system
-        t_k = tau[:, 2 * i + 1] / j22
-        t_h = (tau[:, 2 * i] - j21 * t_k) / j11
+        t_k = col(lay.joint_tau, 2 * i + 1) / j22
+        t_h = (col(lay.joint_tau, 2 * i) - j21 * t_k) / j11
         for m, speed, torque in ((leg.hip, w_h, t_h), (leg.knee, w_k, t_k)):
             rpm = np.abs(speed) * m.gear * 60.0 / (2.0 * math.pi)
             demand = np.abs(torque) / m.gear

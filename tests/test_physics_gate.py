@@ -257,3 +257,34 @@ def test_saved_model_is_self_contained(tmp_path):
     assert "<include" not in xml and "file=" not in xml
     buf = io.BytesIO((tmp_path / "cubic" / "controls.npz").read_bytes())
     assert set(np.load(buf).files) >= {"time", "targets", "velocities", "ctrl", "actuators", "steps_per_tick"}
+
+
+def test_per_leg_figures_equal_a_plain_mask_computation():
+    """The slice-based measurement (one searchsorted per phase) against boolean masks over the whole walk."""
+    plan = phys.plan_walk(ROBOT, "cycloid", PARAMS, TROT, WALK_S)
+    model = phys.build_model(ROBOT)
+    lay = phys.sensor_layout(ROBOT, model)
+    spt = phys._steps_per_tick(ROBOT)
+    sd = phys.simulate(model, phys.initial_qpos(ROBOT, model, plan.commands[0]),
+                       phys.actuator_controls(ROBOT, plan.commands, plan.velocities), spt)
+    r = phys._measure(ROBOT, plan, sd, lay, spt, ROBOT.physics.friction)
+    walk = sd[plan.settle_ticks * spt:]
+    h = ROBOT.physics.timestep_s
+    tm = (np.arange(walk.shape[0]) + 0.5) * h
+    weight = ROBOT.body.mass_kg * phys.GRAVITY
+    for i, leg in enumerate(ROBOT.legs):
+        off = TROT.offset(leg.name) * PARAMS.period
+        force = walk[:, lay.foot_touch[i]]
+        bottom = walk[:, lay.foot_pos[i] + 2] / phys.MM - ROBOT.physics.foot_radius_mm
+        apex, loads = [], []
+        for c in range(-1, 5):
+            c0 = off + c * PARAMS.period
+            if c0 < 0 or c0 + PARAMS.t_swing > WALK_S:
+                continue
+            sel = (tm >= c0) & (tm < c0 + PARAMS.t_swing)
+            mid = (tm >= c0 + 0.2 * PARAMS.t_swing) & (tm < c0 + 0.8 * PARAMS.t_swing)
+            apex.append(bottom[sel].max())
+            loads.append(force[mid].mean() / weight)
+        got = r.legs[i]
+        assert got.swings == len(apex) and got.apex_clearance_mm == pytest.approx(min(apex), abs=1e-12)
+        assert got.mid_swing_load == pytest.approx(max(loads), abs=1e-12)
