@@ -76,3 +76,18 @@ def test_manual_example_prints_the_manuals_answer(ex):
 def test_same_answer_is_not_loose():
     assert same_answer("0.5", "0.5000") and same_answer("1.0472", "1.04720") and same_answer("1.7321", "1.732")
     assert not same_answer("0.5001", "0.5000") and not same_answer("3", "2") and not same_answer("b", "B")
+
+
+#: program examples of the manual that print one answer but that the text extraction breaks beyond
+#: the script's reach (``Pr i`` / ``ntENDMOVE_ BUFFER( 0)``): transcribed by hand, page by page
+HAND = [
+    (130, "Base(0)\nSpeed=10\nDpos=0\nMove(100)\nMove(200)\nPrint ENDMOVE(0)\n", "100"),
+    (130, "Base(0)\nSpeed=10\nDpos=0\nMove(100)\nMove(200)\nPrint ENDMOVE_BUFFER(0)\n", "300"),
+    (139, "Print MOVES_BUFFERED\n", "0"),
+    (147, "BASE(1,2,3,4)\nSPEED=100,100,100,100\nSPEED(0)=200\nPRINT SPEED(0)\n", "200"),
+]
+
+
+@pytest.mark.parametrize("page, program, expect", HAND, ids=[f"p{p}-{e}" for p, _s, e in HAND])
+def test_hand_transcribed_program_example_prints_the_manuals_answer(page, program, expect):
+    assert answer_of(program) == expect, f"manual p.{page}"
