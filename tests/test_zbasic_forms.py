@@ -7,7 +7,7 @@ import pytest
 
 from hil.controller import SimulatedController
 from hil.zbasic.parser import join_continued_lines
-from zbasic_support import error_of, run
+from zbasic_support import error_of, run, run_files, runtime_error_of
 
 
 # --- `_` line continuation [p.88] ------------------------------------------------------------------
@@ -183,13 +183,8 @@ def test_waitidle_with_two_axes_is_refused():
 
 def test_run_with_a_bare_file_name_starts_that_file(tmp_path):
     """NSW-Software/AC30x_ZBasic_Rev04 GHome.bas: ``RUN GXYZHome`` (no quotes, no .bas)."""
-    from hil.project import load_into, load_project
-    (tmp_path / "main.bas").write_text("RUN homing\nDELAY 5\n?\"main\"\n")
-    (tmp_path / "homing.bas").write_text("?\"homing\"\n")
-    c = SimulatedController()
-    load_into(c, load_project([tmp_path / "main.bas", tmp_path / "homing.bas"]))
-    c.run(0.1)
-    assert c.console == ["homing", "main"]
+    out = run_files(tmp_path, {"main.bas": "RUN homing\nDELAY 5\n?\"main\"\n", "homing.bas": "?\"homing\"\n"})
+    assert out == ["homing", "main"]
 
 
 def test_run_with_a_bare_name_of_no_file_is_refused_with_its_location(tmp_path):
@@ -295,13 +290,8 @@ def test_documented_forms_the_grammar_cannot_read_say_what_they_are(line, col, w
 
 def test_run_without_a_blank_and_without_the_extension_starts_the_file(tmp_path):
     """Manual p.100: run "aaa",1 runs aaa.bas in task 1; a published program writes RUN"x" with no blank."""
-    from hil.project import load_into, load_project
-    (tmp_path / "main.bas").write_text('RUN"worker",1\nDELAY 5\n?"main"\n')
-    (tmp_path / "worker.bas").write_text('?"worker"\n')
-    c = SimulatedController()
-    load_into(c, load_project([tmp_path / "main.bas", tmp_path / "worker.bas"]))
-    c.run(0.1)
-    assert c.console == ["worker", "main"]
+    out = run_files(tmp_path, {"main.bas": 'RUN"worker",1\nDELAY 5\n?"main"\n', "worker.bas": '?"worker"\n'})
+    assert out == ["worker", "main"]
 
 
 @pytest.mark.parametrize("src, where, name, page", [
@@ -325,12 +315,8 @@ def test_published_programs_stop_at_a_documented_unmodelled_feature_with_page_an
                                          ("TOSTR(1, 8, 1e9)", "TOSTR decimals 1000000000: 0..15"),
                                          ("TOSTR(1, -3)", "TOSTR width -3: 0..255")])
 def test_tostr_out_of_its_bounds_is_a_located_runtime_error(call, words):
-    from hil.zbasic import BasicError
-    c = SimulatedController()
-    c.load(f"x = 1\n?{call}\n", "t.bas")
-    with pytest.raises(BasicError) as ei:
-        c.run(0.1)
-    assert (ei.value.filename, ei.value.line) == ("t.bas", 2) and words in ei.value.message
+    e = runtime_error_of(f"x = 1\n?{call}\n")
+    assert (e.filename, e.line) == ("t.bas", 2) and words in e.message
 
 
 def test_computed_text_goes_into_an_array_with_its_terminating_zero():
@@ -340,12 +326,8 @@ def test_computed_text_goes_into_an_array_with_its_terminating_zero():
 
 
 def test_computed_text_too_long_for_its_array_is_a_located_runtime_error():
-    from hil.zbasic import BasicError
-    c = SimulatedController()
-    c.load('DIM b(3)\nb = "abc" + 1\n', "t.bas")
-    with pytest.raises(BasicError) as ei:
-        c.run(0.1)
-    assert ei.value.line == 2 and "too small for a text of 4 bytes" in ei.value.message
+    e = runtime_error_of('DIM b(3)\nb = "abc" + 1\n')
+    assert e.line == 2 and "too small for a text of 4 bytes" in e.message
 
 
 def test_a_number_assigned_to_an_array_without_an_index_is_refused():

@@ -48,3 +48,25 @@ def tool(name: str) -> ModuleType:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)  # type: ignore[union-attr]
     return mod
+
+
+def runtime_error_of(src: str, filename: str = "t.bas", seconds: float = 0.1) -> BasicError:
+    """The located BasicError running ``src`` raises (the test fails when it runs through)."""
+    c = SimulatedController()
+    c.load(src, filename)
+    with pytest.raises(BasicError) as ei:
+        c.run(seconds)
+    return ei.value
+
+
+def run_files(d: Path, files: dict[str, str], seconds: float = 0.1) -> list[str]:
+    """The console of a program of several files written into ``d`` (the first auto-runs), read as
+    ``hil sim a.bas b.bas`` reads them."""
+    from hil.project import load_into, load_project
+
+    for name, text in files.items():
+        (d / name).write_text(text, encoding="utf-8")
+    c = SimulatedController()
+    load_into(c, load_project([d / name for name in files]))
+    c.run(seconds)
+    return c.console
