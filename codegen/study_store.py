@@ -3,11 +3,12 @@
 A store URL is one of (dispatch table :data:`_OPENERS`):
 
 - ``journal:PATH`` (or a path ending ``.log``/``.journal``): an Optuna journal file. Appends are
-  serialised by :class:`FlockLock`, an ``flock`` on ``PATH.lock`` that the kernel drops when its
-  holder dies, so a kill never leaves a stale lock (Optuna's default symlink lock does, and with a
-  journal in a subfolder its relative symlink dangles and every later run spins at 100 % CPU).
-  The wait for the lock is bounded (:data:`LOCK_TIMEOUT_S`). A symlink lock left by an older run is
-  removed. Before use the journal is checked record by record (:func:`check_journal`): a torn
+  serialised by :class:`FlockLock`, an ``flock`` on ``PATH.flock`` that the kernel drops when its
+  holder dies, so a kill never leaves a stale lock (Optuna's default symlink lock ``PATH.lock``
+  does, and with a journal in a subfolder its relative symlink dangles and every later run spun
+  at 100 % CPU). The wait for the lock is bounded (:data:`LOCK_TIMEOUT_S`). A stale symlink lock
+  (dangling, or older than Optuna's own 30 s grace period) left by an older run is removed; our
+  lock file is another name, so plain Optuna tools never take it for theirs. Before use the journal is checked record by record (:func:`check_journal`): a torn
   last record (a kill or a full disk during an append) is cut off and reported; a file that is
   not an Optuna journal (random bytes, a damaged record before the end) is refused (exit 2),
   nothing changed.
@@ -76,7 +77,7 @@ class Store:
 
 # ----------------------------------------------------------------------------- journal lock
 class FlockLock:
-    """Optuna journal lock (``BaseJournalFileLock`` interface): ``flock`` on ``PATH.lock``.
+    """Optuna journal lock (``BaseJournalFileLock`` interface): ``flock`` on ``PATH.flock``.
 
     The kernel releases an ``flock`` when its holder exits or is killed, so there is no stale
     lock to detect. ``acquire`` polls every 10 ms and gives up after ``timeout`` seconds with a
@@ -84,7 +85,7 @@ class FlockLock:
     """
 
     def __init__(self, journal: Path, timeout: float = LOCK_TIMEOUT_S) -> None:
-        self.path = Path(f"{journal}.lock")
+        self.path = Path(f"{journal}.flock")
         self.timeout = timeout
         self._fd: int | None = None
 
@@ -110,13 +111,20 @@ class FlockLock:
             self._fd = None
 
 
+#: Age after which Optuna itself takes its symlink lock for stale, s (its ``grace_period``).
+SYMLINK_GRACE_S = 30.0
+
+
 def _remove_symlink_lock(journal: Path) -> list[str]:
-    """Optuna's symlink lock ``PATH.lock`` left by a killed run: remove it (we lock with flock)."""
+    """Optuna's symlink lock ``PATH.lock`` left by a killed run: remove it when it is stale
+    (dangling, as a relative link from a subfolder is, or older than :data:`SYMLINK_GRACE_S`)."""
     lock = Path(f"{journal}.lock")
-    if lock.is_symlink():
-        lock.unlink()
-        return [f"removed the stale lock {lock} a killed run had left"]
-    return []
+    if not lock.is_symlink():
+        return []
+    if lock.exists() and time.time() - lock.lstat().st_mtime < SYMLINK_GRACE_S:
+        return []  # a live Optuna process may be appending: leave its lock alone
+    lock.unlink()
+    return [f"removed the stale lock {lock} a killed run had left"]
 
 
 # ----------------------------------------------------------------------------- journal check

@@ -61,7 +61,7 @@ def test_a_stale_symlink_lock_in_a_subfolder_is_removed_not_spun_on(tmp_path):
 def test_the_journal_lock_wait_is_bounded(tmp_path):
     journal = tmp_path / "s.log"
     journal.touch()
-    holder = os.open(f"{journal}.lock", os.O_RDWR | os.O_CREAT)
+    holder = os.open(f"{journal}.flock", os.O_RDWR | os.O_CREAT)
     fcntl.flock(holder, fcntl.LOCK_EX)  # another process in the middle of an append
     try:
         lock = ss.FlockLock(journal, timeout=0.3)
@@ -348,3 +348,11 @@ def test_a_whole_last_record_without_its_newline_is_kept(tmp_path):
     study = opt.run_study(ROBOT, _config(), trials=2, storage=storage, notes=notes.append)
     assert opt.finished(study) == 2 and journal.read_bytes().startswith(whole)  # nothing dropped or redone
     assert len(notes) == 1 and "newline" in notes[0]
+
+
+def test_a_fresh_symlink_lock_of_a_live_optuna_process_is_left_alone(tmp_path):
+    journal = tmp_path / "s.log"
+    journal.touch()
+    os.symlink(journal, f"{journal}.lock")  # absolute, resolves, just made: someone is appending
+    assert ss.open_store(f"journal:{journal}").notes == ()
+    assert os.path.islink(f"{journal}.lock")
