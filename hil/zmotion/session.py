@@ -25,7 +25,6 @@ from __future__ import annotations
 import hashlib
 import os
 import queue
-import select
 import signal
 import subprocess
 import sys
@@ -169,27 +168,14 @@ class _SelectReplies:
     """POSIX: the replies read in the calling thread, waiting with ``select`` (no thread hand-off)."""
 
     def __init__(self, pipe: Any) -> None:
-        self.fd = pipe.fileno()
-        self.buf = bytearray()
+        self.reader = wire.FrameReader(pipe.fileno())
 
     def get(self, limit: float) -> dict[str, Any] | None:
         """The next reply; None when the pipe ended or carried garbage; TimeoutError after ``limit`` s."""
-        deadline = time.monotonic() + limit
-        while True:
-            try:
-                got = wire.take_frame(self.buf)
-            except wire.FrameError:
-                return None
-            if got is not None:
-                return got
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise TimeoutError
-            if select.select([self.fd], [], [], left)[0]:
-                chunk = os.read(self.fd, 65536)
-                if not chunk:
-                    return None
-                self.buf += chunk
+        try:
+            return self.reader.next(time.monotonic() + limit)
+        except wire.FrameError:
+            return None
 
 
 class _ThreadReplies:

@@ -6,7 +6,10 @@ of UTF-8 JSON (an object). Ours alone; both ends are zmc-gait's code.
 from __future__ import annotations
 
 import json
+import os
+import select
 import struct
+import time
 from typing import Any, BinaryIO
 
 #: Largest message either side accepts, bytes (a reply text is at most 2 KiB; a list of calls
@@ -68,3 +71,30 @@ def take_frame(buf: bytearray) -> dict[str, Any] | None:
     data = bytes(buf[4:4 + n])
     del buf[:4 + n]
     return _decode(data)
+
+
+class FrameReader:
+    """Frames from a pipe's descriptor, read in large chunks (one ``read`` for a whole small
+    frame). :meth:`next` waits forever, or until a ``deadline`` with ``select`` (POSIX pipes)."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        self.buf = bytearray()
+
+    def next(self, deadline: float | None = None) -> dict[str, Any] | None:
+        """The next frame's object; None at the end of the pipe; :class:`TimeoutError` when
+        ``deadline`` (``time.monotonic()`` seconds) passes first; :class:`FrameError` on garbage."""
+        while True:
+            got = take_frame(self.buf)
+            if got is not None:
+                return got
+            if deadline is not None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError
+                if not select.select([self.fd], [], [], left)[0]:
+                    continue
+            chunk = os.read(self.fd, 65536)
+            if not chunk:
+                return None
+            self.buf += chunk

@@ -125,13 +125,15 @@ def _error(exc: BaseException) -> dict[str, Any]:
     return {"kind": "internal", "message": f"{type(exc).__name__}: {exc}"}
 
 
-def serve(inp: BinaryIO, out: BinaryIO) -> None:
+def serve(inp: wire.FrameReader, out: BinaryIO) -> None:
     """Answer requests until ``quit`` or the end of ``inp``."""
     st = _State()
     while True:
         try:
-            req = wire.read_frame(inp)
+            req = inp.next()
         except wire.FrameError:
+            return
+        if req is None:
             return
         op = str(req.get("op"))
         if op == "quit":
@@ -161,7 +163,7 @@ def _die_with_parent() -> None:
         pass
 
 
-def _private_pipes() -> tuple[BinaryIO, BinaryIO]:
+def _private_pipes() -> tuple[wire.FrameReader, BinaryIO]:
     """Move the request/reply pipes off descriptors 0 and 1; 0 becomes the null device and 1
     the noise pipe (descriptor 2), so the library's output never mixes with the replies."""
     req, rep = os.dup(0), os.dup(1)
@@ -172,7 +174,7 @@ def _private_pipes() -> tuple[BinaryIO, BinaryIO]:
     sys.stdout = sys.stderr
     if sys.platform.startswith("win"):  # a DLL may write to the Win32 handle, not the C descriptor
         _point_win32_stdout_at_stderr()
-    return os.fdopen(req, "rb", buffering=0), os.fdopen(rep, "wb", buffering=0)
+    return wire.FrameReader(req), os.fdopen(rep, "wb", buffering=0)
 
 
 def _point_win32_stdout_at_stderr() -> None:
