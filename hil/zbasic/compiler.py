@@ -1510,8 +1510,6 @@ class _Compiler:
                     self.emit(st, "ctl", "DATUM", es, ax, None)  # drive homing DATUM(21, mode)
                 else:
                     self.emit(st, "datum", es[0], ax)
-            elif name == "TRIGGER":
-                self.emit(st, "nop")
             return
         if chan is not None:
             raise self.err(ref, f"unknown command {name}")
