@@ -1146,20 +1146,22 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
 @click.option("--terrain", default="flat", show_default=True,
               help="flat, slope:DEG, rough:MM[:SEED], mu:F, comma-separated (see codegen/terrain.py).")
 @click.option("--perturb", is_flag=True,
-              help="Walk under the declared perturbations (friction, gains, mass, centre of mass, time step, "
-                   "contact, settle) and print each measure as nominal [min .. max].")
+              help="Walk under the declared perturbations (friction, gains, mass, inertia, centre of mass, time "
+                   "step, contact, settle) and print each measure as nominal [min .. max]; rankings count only "
+                   "walks that walk as planned. Exit 1 when the nominal walk does not.")
 @click.option("--params", "params_file", type=InputFile("parameter file", MAX_TEXT_BYTES), default=None,
               help="Trajectory parameters from a TOML file ([trajectory], as `optimize -o best.toml` writes); "
                    "options given on the command line win.")
 @click.option("--timestep", "timestep_s", type=finite_float(1e-5, 0.01), default=None,
               help="Physics time step, s (1e-5 .. 0.01; must divide the servo period). "
-                   "Default: the robot file's physics.timestep_s (0.00025 built in).")
+                   "Default: the robot file's physics.timestep_s (6.25e-05 built in, the converged step).")
 @click.option("--body", "body_mode", type=click.Choice(["free", "level-rig"]), default="free", show_default=True,
               help="free: the body has all six degrees of freedom; level-rig: its rotations are locked "
                    "(a test rig, labelled as such; never a free walk).")
 @click.option("--save-model", "save_model_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Also write DIR/model.xml (compiled MJCF), DIR/controls.npz (time, targets, velocities in "
-                   "actuator order) and DIR/qpos0.npy for each trajectory (DIR/KIND/...) to replay in bare MuJoCo.")
+              help="Also write, per trajectory, DIR/KIND/model.xml (compiled, self-contained MJCF), "
+                   "DIR/KIND/controls.npz (time, targets, velocities, ctrl in actuator order) and "
+                   "DIR/KIND/qpos0.npy, to replay the walk in bare MuJoCo (docs/physics.md).")
 @robot_option
 def physics(kind: str, gait_name: str, seconds: float, friction: float | None, fmt: str,
             plot_file: Path | None, robot_file: Path | None, drive: str = "prototype", terrain: str = "flat",

@@ -502,6 +502,15 @@ def _validate_robot(robot: Robot) -> None:
             raise RobotFileError(
                 f"legs.{m.leg}.{m.joint}: corner_rpm ({m.corner_rpm:g}) must be < max_rpm ({m.max_rpm:g})"
             )
+    b = robot.body
+    moments = {"ixx_kgm2": b.ixx_kgm2, "iyy_kgm2": b.iyy_kgm2, "izz_kgm2": b.izz_kgm2}
+    for name, value in moments.items():
+        others = sum(v for k, v in moments.items() if k != name)
+        if value > others * (1 + 1e-9):
+            raise RobotFileError(
+                f"body.{name} ({value:g} kg m^2) must not exceed the sum of the other two principal inertias "
+                f"({others:g}): no rigid body has such an inertia"
+            )
     ctl = robot.controller
     if ctl.estop_input == ctl.stop_input:
         raise RobotFileError(

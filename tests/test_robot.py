@@ -176,9 +176,12 @@ def test_default_body_inertia_is_the_uniform_box_of_the_body_mass():
         ({"motors": {"corner_rpm": 2000.0}}, "legs.LF.hip: corner_rpm (2000) must be < max_rpm (1500)"),
         ({"gait": {"trot_duty": 1.0}}, "gait.trot_duty must be"),
         ({"body": {"ixx_kgm2": 0.0}}, "body.ixx_kgm2 must be > 0"),
+        ({"body": {"izz_kgm2": 5.0}}, "body.izz_kgm2 (5 kg m^2) must not exceed the sum of the other two"),
         ({"gait": {"stride": 1.0}}, "unknown key gait.stride"),
     ],
 )
 def test_bad_balance_and_drive_settings_name_the_key(data, message):
-    with pytest.raises(RobotFileError, match="^" + message.replace(".", r"\.").replace("(", r"\(").replace(")", r"\)")):
+    import re
+
+    with pytest.raises(RobotFileError, match="^" + re.escape(message)):
         robot_from_dict(data)
