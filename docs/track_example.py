@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from codegen import tracksynth as ts
 from codegen.fileio import atomic_write_many
-from codegen.gait import get_gait
+from codegen.gait import default_duty, get_gait
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams
 
@@ -44,9 +44,9 @@ SEED = 13
 
 
 def main(out: Path = Path("docs")) -> None:
-    robot = default_robot()
-    trace = ts.foot_trace(robot, "quintic", TrajectoryParams(), get_gait("trot"), float(CYCLES), "LH",
-                          settle_s=SETTLE_S)
+    robot, gait = default_robot(), get_gait("trot")
+    params = TrajectoryParams(h1=robot.leg.h1, duty=default_duty(robot, gait))  # as `zmc-gait generate`
+    trace = ts.foot_trace(robot, "quintic", params, gait, float(CYCLES), "LH", settle_s=SETTLE_S)
     X = ts.TrackerTransform(ROTATION, TRANSLATION_MM, TIME_OFFSET_S, 1.0 / (1.0 + CLOCK_PPM * 1e-6))
     t, p, missing = ts.to_tracker(trace, X, rate_hz=RATE_HZ, noise_mm=NOISE_MM, dropout=DROPOUT, seed=SEED)
     truth = {

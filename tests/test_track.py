@@ -29,7 +29,7 @@ from codegen import track as tk
 from codegen import tracksynth as ts
 from codegen.errors import InputError, ParameterError
 from codegen.fileio import atomic_write_many
-from codegen.gait import get_gait
+from codegen.gait import default_duty, get_gait
 from codegen.render import generate
 from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams
@@ -251,7 +251,8 @@ def test_the_example_in_docs_recovers_its_known_tracker_placement(tmp_path):
 
     docs = Path(__file__).resolve().parent.parent / "docs"
     truth = json.loads((docs / "track-example.truth.json").read_text())
-    prog = generate(default_robot(), "quintic", TrajectoryParams(), get_gait("trot"), template="trot",
+    robot, gait = default_robot(), get_gait("trot")  # the program `zmc-gait generate --trajectory quintic` writes
+    prog = generate(robot, "quintic", TrajectoryParams(duty=default_duty(robot, gait)), gait, template="trot",
                     cycles=truth["cycles"], dt=0.01, leg="LH", allow_violations=False, strict=True)
     assert prog.table.sha256 == truth["table_sha256"]
     atomic_write_many(prog.files(tmp_path / "trot.bas"))
