@@ -67,8 +67,10 @@ def main() -> None:
         other.write_bytes(path.read_bytes())
         plain = optuna.load_study(study_name="s", storage=JournalStorage(JournalFileBackend(str(other))))
         flocked = optuna.load_study(study_name="s", storage=study_store.open_store(f"journal:{path}").storage)
-        t_plain = best_of(lambda: plain.add_trial(trial), 20)
-        t_flock = best_of(lambda: flocked.add_trial(trial), 20)
+        t_plain, t_flock = float("inf"), float("inf")
+        for _ in range(5):  # interleaved, so that both see the same disk (an append is one fsync)
+            t_plain = min(t_plain, best_of(lambda: plain.add_trial(trial), 10))
+            t_flock = min(t_flock, best_of(lambda: flocked.add_trial(trial), 10))
     print(f"journal of {n} trials, {size / 1e6:.1f} MB")
     print(f"{'what':<48}{'best, ms':>10}{'x baseline':>12}")
     for name, t, b in (("Optuna load_study (baseline)", base, base), ("open_store (check) + load_study", ours, base),
