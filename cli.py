@@ -365,8 +365,8 @@ def plot(figure_name: str, kind: str, gait_name: str, output: Path, robot_file: 
               help="Write the program even if a limit is broken (its header says so).")
 @click.option("--dry-run", is_flag=True, help="Print the summary and write nothing.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="out/NAME.bas: writes NAME.bas, NAME.pulses.csv and NAME.manifest.json "
-                   "(a missing directory is created).")
+              help="out/NAME.bas (or out/NAME; another suffix is refused): writes NAME.bas, NAME.pulses.csv "
+                   "and NAME.manifest.json (a missing directory is created).")
 def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, leg: str,
              robot_file: Path | None, allow_violations: bool, dry_run: bool, output: str | None,
              params_file: Path | None = None, **kw: Any) -> None:
