@@ -210,7 +210,25 @@ def stop_bits_value(windows: bool) -> int:
     return 0 if windows else 1
 
 
-class ZmotionLibrary:
+class Exports:
+    """What a loaded library exports (``calls``, at ``location``): either side of the session."""
+
+    location: LibraryLocation
+    calls: set[str]
+
+    def has(self, name: str) -> bool:
+        """Whether the library exports ``name``."""
+        return name in self.calls
+
+    def require(self, *names: str) -> None:
+        """Raise :class:`LibraryMissingError` (exit 2) naming the first of ``names`` not exported."""
+        for n in names:
+            if n not in self.calls:
+                raise LibraryMissingError(f"{self.location.main} does not export {n}, which this route needs "
+                                          "(an old or partial Zmotion PC library?)")
+
+
+class ZmotionLibrary(Exports):
     """The loaded vendor library (in the child process). Open connections with
     :meth:`open_com` / :meth:`open_eth`."""
 
@@ -233,17 +251,6 @@ class ZmotionLibrary:
         if not location.windows and "ZMC_LinuxLibInit" in self.calls:
             if not self.call("ZMC_LinuxLibInit"):
                 raise ZmotionError("ZMC_LinuxLibInit", -1, "library initialisation failed (returned false)")
-
-    def require(self, *names: str) -> None:
-        """Raise :class:`LibraryMissingError` (exit 2) naming the first of ``names`` not exported."""
-        for n in names:
-            if n not in self.calls:
-                raise LibraryMissingError(f"{self.location.main} does not export {n}, which this route needs "
-                                          "(an old or partial Zmotion PC library?)")
-
-    def has(self, name: str) -> bool:
-        """Whether the library exports ``name``."""
-        return name in self.calls
 
     def call(self, name: str, *args: Any) -> Any:
         """Call ``name`` (declared with the vendor signature) directly."""

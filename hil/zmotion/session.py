@@ -37,7 +37,7 @@ from typing import Any
 from codegen.errors import ZmcGaitError
 
 from . import wire
-from .binding import HandleNotes, LibraryLocation, LibraryMissingError, ZmotionError, locate, short_text
+from .binding import Exports, HandleNotes, LibraryLocation, LibraryMissingError, ZmotionError, locate, short_text
 
 #: Wall seconds the child may take to start, load the library (its constructors, dlopen,
 #: ZMC_LinuxLibInit) and answer.
@@ -297,7 +297,7 @@ def call_limit(timeout_ms: float) -> float:
     return CALL_TIMEOUT_FACTOR * float(timeout_ms) / 1000.0 + CALL_GRACE_S
 
 
-class RemoteLibrary:
+class RemoteLibrary(Exports):
     """The vendor library loaded in a child process (use :func:`load`). ``calls``: the names it
     exports; ``noise``: what it printed. A context manager (:meth:`close` on exit)."""
 
@@ -351,17 +351,6 @@ class RemoteLibrary:
     def wedged(self) -> str | None:
         """Why the library can no longer be called (its process is gone), or None."""
         return self.child.dead
-
-    def has(self, name: str) -> bool:
-        """Whether the library exports ``name``."""
-        return name in self.calls
-
-    def require(self, *names: str) -> None:
-        """Raise :class:`LibraryMissingError` (exit 2) naming the first of ``names`` not exported."""
-        for n in names:
-            if n not in self.calls:
-                raise LibraryMissingError(f"{self.location.main} does not export {n}, which this route needs "
-                                          "(an old or partial Zmotion PC library?)")
 
     def describe(self, code: int) -> str:
         """The library's text for ``code`` (our own words where it has none)."""
