@@ -573,9 +573,9 @@ def _keeps_previous_program_on_interrupt(f: Callable) -> Callable:
             if committed is None:
                 fail("interrupted; an upload commits only when complete, so the controller keeps its "
                      "previous program (run again to resume)", 130)
-            fail(f"interrupted while sampling: the new program ({committed[:16]}) was committed and was "
-                 "running; " + ("zmc-gait stopped it" if exc.stopped else  # type: ignore[attr-defined]
-                                "its STOP was not acknowledged, so it may still be running"), 130)
+            fail(f"interrupted after the upload: the new program ({committed[:16]}) is committed on the "
+                 "controller; " + ("zmc-gait stopped it" if exc.stopped else  # type: ignore[attr-defined]
+                                   "its STOP was not acknowledged, so it may be running"), 130)
 
     return wrapper
 

@@ -93,7 +93,7 @@ def test_cli_ctrl_c_after_the_upload_does_not_claim_the_previous_program(tmp_pat
     r = entry_run("hil", "serial", str(write_generated(tmp_path)), "--port", "zmcsim://nobody")
     err = one_line_error(r)
     assert r.exit_code == 130
-    assert "was committed" in err and "abababab" in err and "stopped it" in err
+    assert "is committed" in err and "abababab" in err and "stopped it" in err
     assert "previous program" not in err
 
 

@@ -135,8 +135,8 @@ SampleFn = Callable[[SampleProgress], None]
 
 
 class SamplingInterrupted(KeyboardInterrupt):
-    """Ctrl-C after the upload: the new program was committed and ran. ``stopped`` says
-    whether the controller acknowledged the STOP sent on the way out."""
+    """Ctrl-C after the upload: the new program is committed (and was started, or being started).
+    ``stopped`` says whether the controller acknowledged the STOP sent on the way out."""
 
     def __init__(self, committed: str, stopped: bool) -> None:
         super().__init__(committed)
@@ -311,10 +311,10 @@ def _upload_and_sample(data: bytes, text: str, path: Path, port_url: str, link_o
     period = float(robot.controller.servo_period_s)
     with LinkClient(port_url, **link_opts) as link:
         run = _Run(link.upload(data, window=opts["window"], progress=opts["progress"]))
-        start_tick = link.run()
-        t0 = time.monotonic()
-        run.upload.ran = True
-        try:
+        try:  # from here on the new program is committed: an interrupt must say so (and stop it)
+            start_tick = link.run()
+            t0 = time.monotonic()
+            run.upload.ran = True
             run.release_tick = _release_after_banner(link, manifest, opts["banner_timeout"])
             first = start_tick if run.release_tick is None else run.release_tick
             live = (_LiveCompare(robot, period, text, str(path), run.release_tick, _flag_reg(manifest))
