@@ -15,6 +15,7 @@ and a "wrong row" move that changes the motion when a condition holds.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from hypothesis import strategies as st
@@ -38,6 +39,7 @@ class Case:
     seg: int
     seconds: float
     inputs: tuple[tuple[float, int, int], ...]
+    steps: tuple[int, ...] | None = None  # the skipped run in advance calls of these lengths (None: one run)
 
     @property
     def period(self) -> int:
@@ -175,13 +177,17 @@ def cases(draw) -> Case:
            f"    MOVE_PTABS({seg}, TABLE(j * {AXES}), TABLE(j * {AXES} + 1))",
            *("    " + x for x in draw(_row_block(n_rows, seg))),
            "  NEXT i",
+           *(["  za = za + 1"] if draw(st.booleans()) else []),  # a loop counter, like the trot's zc_cycle
            *("  " + x for x in draw(_block(1, True, seg))),
            "WEND", "WAIT IDLE", f'PRINT "end", {", ".join(VARS)}', "END"]
     for k in range(1, n_side + 1):
         src += draw(_side(k, period))
     inputs = tuple(draw(st.lists(st.tuples(st.integers(5, 3500).map(lambda t: t / 1000.0), st.integers(1, 4),
                                            st.integers(0, 1)), max_size=3)))
-    return Case("\n".join(src) + "\n", rows, seg, draw(st.sampled_from([2.0, 3.5])), inputs)
+    steps = draw(st.sampled_from([None, None, "double", (1, 7, 100), (1000,), (37, 4096)]))
+    if steps == "double":
+        steps = tuple(min(2 ** k, 2 ** 12) for k in range(16))
+    return Case("\n".join(src) + "\n", rows, seg, draw(st.sampled_from([2.0, 3.5])), inputs, steps)
 
 
 def pulse_table(case: Case) -> PulseTable:
@@ -206,8 +212,24 @@ class Outcome:
     skipped: bool = False
 
 
+def run_in_steps(c: SimulatedController, seconds: float, inputs: list | None, steps: tuple[int, ...]) -> Any:
+    """:meth:`SimulatedController.run` as a stepwise host drives it (``sim serve``, the live runner): the
+    loaded program started, then advanced to ends ``steps`` ticks apart (the steps cycle), then the stop."""
+    if inputs:
+        c.schedule_inputs(inputs)
+    c.start()
+    end = c.tick + int(round(seconds / c.servo_period))
+    k = 0
+    while True:
+        reason = c._guarded(min(end, c.tick + steps[k % len(steps)]), True, True)
+        k += 1
+        if reason != "timeout" or c.tick >= end:
+            return c._finish_run(reason)
+
+
 def run_case(case: Case, skip: bool) -> Outcome:
-    """Run ``case`` with (``skip``) or without the periodic skip; the trace is expanded to every tick."""
+    """Run ``case`` with (``skip``, in ``case.steps`` if given) or without the periodic skip (one run);
+    the trace is expanded to every tick."""
     from hil.validate import validate
 
     c = SimulatedController(axes=AXES, buffer_capacity=4, table_size=1000)
@@ -216,7 +238,10 @@ def run_case(case: Case, skip: bool) -> Outcome:
         c.load(case.source, "gen.bas")
         if skip:
             c.set_period(case.period)
-        tr = c.run(seconds=case.seconds, inputs=list(case.inputs) or None)
+        if skip and case.steps:
+            tr = run_in_steps(c, case.seconds, list(case.inputs) or None, case.steps)
+        else:
+            tr = c.run(seconds=case.seconds, inputs=list(case.inputs) or None)
     except BasicError as exc:
         return Outcome(str(exc), stop=(c.tick,))
     rep = validate(tr, pulse_table(case), default_robot(), cycles=0, limits=False)

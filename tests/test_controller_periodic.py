@@ -331,17 +331,12 @@ def test_the_statement_limit_stops_a_skipped_run_on_the_same_tick():
 
 
 def _run_in_steps(src: str, steps, seconds: float = 6.0):
-    """``run`` driven the way a stepwise host drives it: ``_guarded`` to a growing end, then the stop."""
+    from skip_programs import run_in_steps
+
     c = SimulatedController(axes=AXES, buffer_capacity=8)
     c.load(src, "p.bas")
     c.set_period(PERIOD)
-    c.start()
-    end = c.tick + int(round(seconds / c.servo_period))
-    for step in steps:
-        reason = c._guarded(min(end, c.tick + step), True, True)
-        if reason != "timeout" or c.tick >= end:
-            break
-    return c._finish_run(reason), c
+    return run_in_steps(c, seconds, None, tuple(steps)), c
 
 
 def test_a_run_in_doubling_steps_skips_in_several_spans_and_expands_to_one_runs_trace():

@@ -2,7 +2,8 @@
 every tick simulated give the same verdict, final state, console and expanded trace.
 
 The programs (``tests/skip_programs.py``) mix counters, TICKS, scripted inputs, side tasks writing
-TABLE / VR / MODBUS_REG, and nested conditions, including the two shapes that fooled the old skip.
+TABLE / VR / MODBUS_REG, and nested conditions, including the two shapes that fooled the old skip;
+a third of the skipped runs are driven in steps, as a stepwise host does (``run_in_steps``).
 A bounded, derandomized sample runs here; ``benchmarks/bench_skip.py`` runs 10,000 and more.  The
 last two tests show the sample is sharp: a skip that ignores TICKS, or the counters' guards, fails it.
 """
@@ -35,8 +36,9 @@ def test_generated_programs_give_the_same_result_with_the_skip_as_without_it():
     assert 0 < seen["failed"] < seen["runs"]
 
 
-#: the first mismatch found is enough (no shrinking: that would cost many more runs)
-FIRST = settings(SAMPLE, phases=(Phase.generate,))
+#: the first mismatch found is enough (no shrinking: that would cost many more runs); the mutants below
+#: are found after 65 and 161 examples
+FIRST = settings(SAMPLE, max_examples=600, phases=(Phase.generate,))
 
 
 def _a_mismatch(case) -> bool:
