@@ -297,8 +297,10 @@ def _open_sqlite(url: str) -> Store:
     if path in ("", ":memory:"):
         raise ParameterError(f"storage {url!r}: an SQLite study needs a file: sqlite:///PATH")
     target = output_target(path)
-    if target.exists() and target.stat().st_size and target.read_bytes()[:16] != b"SQLite format 3\x00":
-        raise ParameterError(f"storage {url}: {target} is not an SQLite database; give a new file")
+    if target.exists() and target.stat().st_size:
+        with open(target, "rb") as f:
+            if f.read(16) != b"SQLite format 3\x00":
+                raise ParameterError(f"storage {url}: {target} is not an SQLite database; give a new file")
     return _open_rdb(url, "sqlite", target)
 
 
