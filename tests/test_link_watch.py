@@ -271,3 +271,29 @@ def test_baud_0_is_a_usage_error_everywhere(trot):
                  ("hil", "serial", trot, "--port", "socket://127.0.0.1:1", "--baud", "0")):
         code, out, err = entry(*args)
         assert code == 2 and "--baud" in err and "Traceback" not in err, (args, err)
+
+
+# ----------------------------------------------------------------------------- the end of the plan
+def _ramp_with_tiny_last_step() -> np.ndarray:
+    """One axis: 0 -> 100 pulses over 100 ticks, then a last step of 2e-5 pulse (below a 1e-4 read)."""
+    pos = np.concatenate([np.linspace(0.0, 100.0, 101), [100.00002]])
+    return pos[:, None]
+
+
+def test_a_last_step_below_the_read_resolution_still_covers_the_plan():
+    from hil.link.watch import Matcher
+
+    m = Matcher(_ramp_with_tiny_last_step(), 0.0)
+    for v in (0.0, 50.0, 100.0):
+        assert m.add(np.array([v]), 1e-4)
+    assert m.pos == 100 and m.end == 101
+    assert m.reached_end and m.settled == 100
+
+
+def test_stopping_short_of_a_measurable_remainder_does_not_cover_the_plan():
+    from hil.link.watch import Matcher
+
+    m = Matcher(_ramp_with_tiny_last_step(), 0.0)
+    for v in (0.0, 50.0, 99.0):
+        assert m.add(np.array([v]), 1e-4)
+    assert not m.reached_end and m.settled == 100

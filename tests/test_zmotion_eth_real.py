@@ -282,12 +282,13 @@ def test_192k_upload_passes_all_seven_steps(run_192k):
     assert "released, running" in up["stdout"]
 
 
-def test_192k_hil_serial_fails_no_check_but_the_known_coverage_edge(run_192k):
+def test_192k_hil_serial_passes_every_check(run_192k):
     lines = run_192k["serial"]["stdout"].splitlines()
     passed = [ln.split()[1].rstrip(":") for ln in lines if ln.startswith("pass ")]
     failed = [ln.split()[1].rstrip(":") for ln in lines if ln.startswith("FAIL ")]
-    assert {"samples_match_replay", "segment_ends", "closure", "foot_path", "completed"} <= set(passed)
-    assert failed in ([], ["samples_cover_plan"])
+    assert {"samples_match_replay", "samples_cover_plan", "segment_ends", "closure", "foot_path",
+            "completed"} <= set(passed)
+    assert failed == []
 
 
 def test_192k_upload_to_rom_then_resume_passes_all_seven_steps(run_192k):
@@ -296,9 +297,6 @@ def test_192k_upload_to_rom_then_resume_passes_all_seven_steps(run_192k):
     assert "to ROM" in up["stdout"] and "released, running" in up["stdout"]
 
 
-@pytest.mark.xfail(strict=True, reason="hil/link/watch.py: the last motion step of the trot "
-                   "(1.9e-5 pulses) is below the ?*DPOS read resolution, so the final sample matches one "
-                   "tick early and samples_cover_plan fails (reported to the owner of watch.py)")
 def test_192k_hil_serial_validates_the_walk(run_192k):
     serial = run_192k["serial"]
     assert serial["rc"] == 0, serial["stdout"][-1500:] + serial["stderr"]

@@ -186,6 +186,10 @@ class Matcher:
         self.missing: tuple[int, list[int], int] | None = None
         self.required = sorted(set(required or []))
         self.end = _motion_end(self.replay)
+        #: per replay row, the largest distance of any axis from the final row (pulses)
+        self._from_final = (np.max(np.abs(self.replay - self.replay[-1]), axis=1) if len(self.replay)
+                            else np.zeros(0))
+        self._last_tol = self.tol
 
     def _no_tick(self) -> bool:
         if self.unmatched is None:
@@ -206,6 +210,7 @@ class Matcher:
         cols = np.flatnonzero(~np.isnan(s[:ax]))
         want = s[cols]
         tol = self.tol + resolution
+        self._last_tol = tol
         i = self.pos
         n = len(self.replay)
         while i < n:
@@ -219,8 +224,17 @@ class Matcher:
         return self._no_tick()
 
     @property
+    def settled(self) -> int:
+        """The replay tick from which the planned motion is no longer measurable: the end of the
+        motion, or earlier the first tick after which every row stays within the last sample's
+        tolerance (+ read resolution) of the final row.  A last step below the resolution of a
+        ``?*DPOS`` text answer cannot be seen, so a sample there covers the plan."""
+        far = np.flatnonzero(self._from_final[:self.end + 1] > self._last_tol)
+        return min(self.end, int(far[-1]) + 1 if far.size else 0)
+
+    @property
     def reached_end(self) -> bool:
-        return self.unmatched is None and bool(self.ticks) and self.pos >= self.end
+        return self.unmatched is None and bool(self.ticks) and self.pos >= self.settled
 
 
 @dataclass
@@ -395,9 +409,11 @@ def _match_checks(matcher: Matcher, d: np.ndarray, w: np.ndarray, t: np.ndarray,
         return [_unmatched_check(matcher, d, w, t, rp, tol_text)]
     out = [Check("samples_match_replay", True, f"{len(t)} samples matched replay ticks {int(t[0]) if len(t) else 0}.."
                                                f"{matcher.pos} in order ({tol_text})")]
-    if matcher.pos >= matcher.end:
+    if matcher.pos >= matcher.settled:
+        below = "" if matcher.settled == matcher.end else (
+            f"; ticks {matcher.settled}..{matcher.end} move less than the read resolution")
         out.append(Check("samples_cover_plan", True,
-                         f"the samples reached the end of the planned motion (tick {matcher.end})"))
+                         f"the samples reached the end of the planned motion (tick {matcher.end}{below})"))
     else:
         out.append(Check("samples_cover_plan", False,
                          f"sampling ended at replay tick {matcher.pos} of {matcher.end} ({end_reason})"))
