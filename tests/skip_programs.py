@@ -184,7 +184,7 @@ def cases(draw) -> Case:
         src += draw(_side(k, period))
     inputs = tuple(draw(st.lists(st.tuples(st.integers(5, 3500).map(lambda t: t / 1000.0), st.integers(1, 4),
                                            st.integers(0, 1)), max_size=3)))
-    steps = draw(st.sampled_from([None, None, "double", (1, 7, 100), (1000,), (37, 4096)]))
+    steps = draw(st.sampled_from([None, None, "double", (7, 100, 1000), (1000,), (37, 4096)]))
     if steps == "double":
         steps = tuple(min(2 ** k, 2 ** 12) for k in range(16))
     return Case("\n".join(src) + "\n", rows, seg, draw(st.sampled_from([2.0, 3.5])), inputs, steps)

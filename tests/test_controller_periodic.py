@@ -280,9 +280,9 @@ def test_a_new_slot_on_a_task_turns_the_skip_off(monkeypatch):
 
 def test_controller_state_the_skip_does_not_know_blocks_it_once_it_changes():
     c = _controller(_program())
-    assert c._why_not_now() is None
-    c._timers = [0]
-    assert c._why_not_now() == "state _timers the skip does not know changed"
+    assert c._unknown_changed() is None
+    c._new_clock = [0]
+    assert c._unknown_changed() == "state _new_clock the skip does not know changed"
 
 
 def test_a_counter_with_two_increments_is_state_not_a_counter():

@@ -22,7 +22,8 @@ The proof is conservative by construction: what is not known to be covered turns
   segments, are the ones this module knows how to compare (times made relative).  An attribute it
   does not know must keep its value from :meth:`set_period` on, and a class with a slot it does not
   know turns the skip off.
-* At each boundary checked (:meth:`PeriodicMixin._why_not_now`): no emergency stop, latch, halt,
+* At each boundary checked (:meth:`PeriodicMixin._why_not_now`, :meth:`PeriodicMixin._unknown_changed`):
+  no emergency stop, latch, halt,
   pending external change, MOVE profile, segment that did not start exactly at the boundary, task
   in a state it does not know, or ``WAIT UNTIL`` on motion state.
 * Between the two snapshots: the same ``advance`` call (a host may change TABLE, MODBUS_REG or
@@ -289,6 +290,10 @@ class PeriodicMixin:
         for t in self._order:
             if t.state not in _TASK_STATES or t.state == _UNTIL and t.cond_dep >= 1:
                 return "a task waiting on motion state or in an unknown state"
+        return None
+
+    def _unknown_changed(self) -> str | None:
+        """An attribute the skip does not know whose value is no longer the one at :meth:`set_period`."""
         memo: dict[int, int] = {}
         base = self._per_base
         for k, v in vars(self).items():
@@ -324,6 +329,10 @@ class PeriodicMixin:
         if self._why_not_now() is not None:
             self._per_snap = None
             self._per_next = tick + 1
+            return
+        if self._unknown_changed() is not None:  # (checked once a period: it is the costly check)
+            self._per_snap = None
+            self._per_next = tick + P
             return
         snap = self._snapshot(end)
         prev = self._per_snap
