@@ -1,5 +1,5 @@
 """The runnable examples of the vendor's ZBasic manual V2.7, run on the simulator, each against the
-answer the manual prints (extracted by tools/zbasic_examples.py into tests/data)."""
+answer the manual prints (extracted by tests/tools/zbasic_examples.py into tests/data)."""
 
 from __future__ import annotations
 

@@ -20,7 +20,7 @@ def test_committed_table_is_what_the_script_extracts_from_the_manual():
 def test_docs_name_table_is_current():
     doc = DOCS.read_text(encoding="utf-8")
     assert manual.DOCS_BEGIN in doc and manual.DOCS_END in doc
-    assert manual.replace_docs_table(doc) == doc, "run: python tools/zbasic_names.py --docs"
+    assert manual.replace_docs_table(doc) == doc, "run: python tests/tools/zbasic_names.py --docs"
 
 
 def test_docs_list_every_documented_name_with_its_page():

@@ -1,5 +1,5 @@
 """Helpers of the ZBasic language tests: run a program and read its console, catch its located error,
-read the vendor's manual (where the folder is), load one of our tools/ scripts."""
+read the vendor's manual (where the folder is), load one of our tests/tools/ scripts."""
 
 from __future__ import annotations
 
@@ -43,8 +43,8 @@ def manual_text() -> str:
 
 
 def tool(name: str) -> ModuleType:
-    """The script ``tools/<name>.py`` as a module."""
-    spec = importlib.util.spec_from_file_location(f"tool_{name}", ROOT / "tools" / f"{name}.py")
+    """The script ``tests/tools/<name>.py`` as a module."""
+    spec = importlib.util.spec_from_file_location(f"tool_{name}", ROOT / "tests" / "tools" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)  # type: ignore[union-attr]
     return mod

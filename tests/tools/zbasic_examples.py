@@ -12,7 +12,7 @@ Writes ``tests/data/zbasic_manual_examples.json``: ``{"examples": [{"page", "pro
 "skipped": [{"page", "text", "why"}]}`` -- the program is one short line of Basic, the expected
 text is what the manual prints.
 
-    python tools/zbasic_examples.py [MANUAL.txt]
+    python tests/tools/zbasic_examples.py [MANUAL.txt]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import re
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file is tests/tools/NAME.py)
 sys.path.insert(0, str(ROOT))
 
 from hil.zbasic import manual  # noqa: E402

@@ -6,9 +6,9 @@ broken over several lines -- followed by a ``Type:`` line.  This script finds th
 joins the broken name, and writes ``hil/zbasic/manual_names.tsv`` (name, first page, kind).
 Only our table of names is written, none of the manual's text.
 
-    python tools/zbasic_names.py [MANUAL.txt]          # write the table, then the docs table
-    python tools/zbasic_names.py --docs                # only regenerate the docs table
-    python tools/zbasic_names.py --check [MANUAL.txt]  # exit 1 when either file is stale
+    python tests/tools/zbasic_names.py [MANUAL.txt]          # write the table, then the docs table
+    python tests/tools/zbasic_names.py --docs                # only regenerate the docs table
+    python tests/tools/zbasic_names.py --check [MANUAL.txt]  # exit 1 when either file is stale
 
 The default manual is ``../shared/vendor/zmotion/docs/ZBASIC-programming-manual-v2.7.txt``
 relative to the repository.
@@ -21,7 +21,7 @@ import re
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the repository (this file is tests/tools/NAME.py)
 sys.path.insert(0, str(ROOT))
 
 from hil.zbasic import manual  # noqa: E402
