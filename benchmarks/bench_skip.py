@@ -24,16 +24,6 @@ sys.path[:0] = [ROOT, os.path.join(ROOT, "tests")]
 from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
 
 import skip_programs as sp  # noqa: E402
-from hil.controller import SimulatedController  # noqa: E402
-
-
-def refusal(case: sp.Case) -> str | None:
-    """Why the proof turns the skip off for ``case`` before it runs (the reason without its location)."""
-    c = SimulatedController(axes=sp.AXES, buffer_capacity=4, table_size=1000)
-    c.load(case.source, "gen.bas")
-    c.set_period(case.period)
-    why = c.skip_refusal
-    return None if why is None else why.split(" ", 1)[1]
 
 
 def main(argv: list[str]) -> int:
@@ -58,9 +48,8 @@ def main(argv: list[str]) -> int:
         stats["skipped"] += fast.skipped
         stats["errors"] += full.error is not None
         stats["failed"] += bool(full.verdict) and not full.verdict[0]
-        why = refusal(case)
-        if why is not None:
-            refused[why] += 1
+        if fast.refusal is not None:
+            refused[fast.refusal.split(" ", 1)[1]] += 1  # the reason without its location
         diff = sp.mismatch(full, fast)
         if diff is not None:
             bad.append((diff, case.source))

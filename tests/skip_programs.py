@@ -210,6 +210,7 @@ class Outcome:
     state: tuple = ()
     verdict: tuple = ()
     skipped: bool = False
+    refusal: str | None = None  # why the proof turned the skip off before the run (skipped runs only)
 
 
 def run_in_steps(c: SimulatedController, seconds: float, inputs: list | None, steps: tuple[int, ...]) -> Any:
@@ -250,7 +251,8 @@ def run_case(case: Case, skip: bool) -> Outcome:
              c.outputs.tobytes(), tuple(sorted((k, t.state, t.pc) for k, t in c._tasks.items())))
     verdict = (rep.passed, tuple((k.name, k.passed) for k in rep.checks))
     return Outcome(None, exp.ticks, exp.dpos, tuple(tr.console), tuple(tr.console_ticks),
-                   (tr.stop_reason, tr.timed_out, exp.estop_tick), state, verdict, bool(tr.repeats))
+                   (tr.stop_reason, tr.timed_out, exp.estop_tick), state, verdict, bool(tr.repeats),
+                   c.skip_refusal if skip else None)
 
 
 def run_both(case: Case) -> tuple[Outcome, Outcome]:
