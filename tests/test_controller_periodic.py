@@ -350,3 +350,11 @@ def test_a_run_in_doubling_steps_skips_in_several_spans_and_expands_to_one_runs_
     exp = tr.expanded()
     assert np.array_equal(exp.dpos, full.dpos) and np.array_equal(exp.ticks, full.ticks)
     assert tr.console == full.console and tr.stop_reason == full.stop_reason
+
+
+def test_hil_sim_exits_1_for_both_false_passes_with_the_skip_and_with_trace(tmp_path, cli_run):
+    for name, edit in (("ticks", _ticks_in_an_if), ("updown", _counter_up_and_down)):
+        path = _trot_bundle(tmp_path, name, edit)
+        fast = cli_run("hil", "sim", path, "--seconds", "12")
+        full = cli_run("hil", "sim", path, "--seconds", "12", "--trace", str(tmp_path / f"{name}.npz"))
+        assert (fast.returncode, full.returncode) == (1, 1), (name, fast.stderr, full.stderr)
