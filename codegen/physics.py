@@ -955,6 +955,13 @@ def _motor_figures(robot: Robot, w: _Walk) -> tuple[MotorFigures, ...]:
     return tuple(out)
 
 
+def _columns(sd: np.ndarray, index: tuple[int, ...]) -> np.ndarray:
+    """The sensor columns ``index`` of ``sd``: a view when they are consecutive (as build_mjcf lays them out)."""
+    if index and list(index) == list(range(index[0], index[0] + len(index))):
+        return sd[:, index[0]:index[0] + len(index)]
+    return sd[:, list(index)]
+
+
 def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, steps_per_tick: int, mu: float,
              options: PhysicsOptions = DEFAULT_OPTIONS, series_dt: float = 0.01) -> PhysicsResult:
     """Figures of one walk from its sensor data (one row per physics step)."""
@@ -969,8 +976,9 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
     bz = walk[:, lay.body_pos + 2] / MM
     roll, pitch = roll_pitch_deg(walk[:, lay.body_quat:lay.body_quat + 4])
     fell = bool(((bz < fell_height_mm(robot)) | (np.abs(roll) > FELL_TILT_DEG) | (np.abs(pitch) > FELL_TILT_DEG)).any())
-    walk_cmd = np.repeat(plan.commands[plan.settle_ticks:], steps_per_tick, axis=0)
-    tracking = float(np.degrees(np.abs(walk[:, list(lay.joint_q)] - walk_cmd).max()))
+    # |q - command| per physics step, the command held over its servo tick (no repeated copy of the commands)
+    q = _columns(walk, lay.joint_q).reshape(-1, steps_per_tick, len(lay.joint_q))
+    tracking = float(np.degrees(np.abs(q - plan.commands[plan.settle_ticks:, None, :]).max()))
 
     weight = robot.body.mass_kg * GRAVITY
     w = _Walk(walk, lay, h, t - h / 2, seconds, params, gait, weight, ph.foot_radius_mm, options.terrain)
@@ -991,8 +999,8 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
     every = max(1, int(round(series_dt / h)))
     slips = [s.slip_mm for s in steps]
     nets = [s.net_slip_mm for s in steps]
-    q_dot = walk[:, list(lay.joint_qdot)]
-    tau = walk[:, list(lay.joint_tau)]
+    q_dot = _columns(walk, lay.joint_qdot)
+    tau = _columns(walk, lay.joint_tau)
     energy = float(np.abs(tau * q_dot).sum() * h)
     disp_m = float(bx[-1]) * MM
     sweep = rolling_sweep_mm(robot, plan)
