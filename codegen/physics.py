@@ -955,6 +955,26 @@ def _motor_figures(robot: Robot, w: _Walk) -> tuple[MotorFigures, ...]:
     return tuple(out)
 
 
+def _all_legs(robot: Robot, w: _Walk) -> tuple[list[LegFigures], list[Step], dict[str, Any]]:
+    """Every leg's figures and stances (in time order), and what the feet show together: the support
+    pattern (share of the walk on 0..4 loaded feet), the largest swing-foot load, the deepest sink, the scuff."""
+    legs, steps = [], []
+    in_contact = np.zeros(w.sd.shape[0], dtype=np.int64)
+    feet: dict[str, Any] = {"swing_peak": 0.0, "sink": 0.0, "scuff": 0.0}
+    for i, leg in enumerate(robot.legs):
+        figures, leg_steps, raw = _leg_figures(w, i, leg.name)
+        legs.append(figures)
+        steps += leg_steps
+        in_contact += raw["contact"]
+        feet["swing_peak"] = max(feet["swing_peak"], float(raw["swing_force"].max()))
+        feet["sink"] = max(feet["sink"], float(-raw["bottom"].min()))
+        feet["scuff"] += raw["scuff"]
+    steps.sort(key=lambda s: (s.start_s, s.leg))
+    n = len(robot.legs) + 1
+    feet["support"] = tuple(float(v) for v in np.bincount(in_contact, minlength=n)[:n] / max(1, in_contact.size))
+    return legs, steps, feet
+
+
 def _columns(sd: np.ndarray, index: tuple[int, ...]) -> np.ndarray:
     """The sensor columns ``index`` of ``sd``: a view when they are consecutive (as build_mjcf lays them out)."""
     if index and list(index) == list(range(index[0], index[0] + len(index))):
@@ -982,18 +1002,7 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
 
     weight = robot.body.mass_kg * GRAVITY
     w = _Walk(walk, lay, h, t - h / 2, seconds, params, gait, weight, ph.foot_radius_mm, options.terrain)
-    legs, steps = [], []
-    in_contact = np.zeros(n, dtype=np.int64)
-    swing_peak, sink, scuff_total = 0.0, 0.0, 0.0
-    for i, leg in enumerate(robot.legs):
-        figures, leg_steps, raw = _leg_figures(w, i, leg.name)
-        legs.append(figures)
-        steps += leg_steps
-        in_contact += raw["contact"]
-        swing_peak = max(swing_peak, float(raw["swing_force"].max()))
-        sink = max(sink, float(-raw["bottom"].min()))
-        scuff_total += raw["scuff"]
-    steps.sort(key=lambda s: (s.start_s, s.leg))
+    legs, steps, feet = _all_legs(robot, w)
     motors = _motor_figures(robot, w)
     reasons = walk_verdict(tuple(legs), params.lift, fell)
     every = max(1, int(round(series_dt / h)))
@@ -1005,7 +1014,6 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
     disp_m = float(bx[-1]) * MM
     sweep = rolling_sweep_mm(robot, plan)
     predicted_rolling = sweep / params.t_stance * seconds
-    support = np.bincount(in_contact, minlength=len(robot.legs) + 1)[: len(robot.legs) + 1] / max(1, n)
     nan = float("nan")
     per_step = [leg.slip_per_step_mm for leg in legs if math.isfinite(leg.slip_per_step_mm)]
     return PhysicsResult(
@@ -1022,7 +1030,7 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
         friction=mu,
         gait=gait.name,
         mean_net_slip_mm_per_step=float(np.mean(nets)) if nets else nan,
-        scuff_mm_per_cycle=float(scuff_total / (len(robot.legs) * seconds / params.period)),
+        scuff_mm_per_cycle=float(feet["scuff"] / (len(robot.legs) * seconds / params.period)),
         body_height_mean_mm=float(bz.mean()),
         max_tracking_error_deg=tracking,
         predicted_rolling_mm=float(predicted_rolling),
@@ -1030,14 +1038,14 @@ def _measure(robot: Robot, plan: WalkPlan, sd: np.ndarray, lay: SensorLayout, st
         total_slip_mm_per_step=float(np.mean(per_step)) if per_step else nan,
         worst_mid_swing_load=max((leg.mid_swing_load for leg in legs), default=nan),
         worst_apex_clearance_mm=min((leg.apex_clearance_mm for leg in legs), default=nan),
-        swing_load_peak_n=swing_peak,
-        support_pattern=tuple(float(v) for v in support),
+        swing_load_peak_n=feet["swing_peak"],
+        support_pattern=feet["support"],
         energy_j=energy,
         energy_per_m_j=energy / disp_m if disp_m > 0 else float("inf"),
         cost_of_transport=energy / (weight * disp_m) if disp_m > 0 else float("inf"),
         peak_roll_deg=float(np.abs(roll).max()),
         peak_pitch_deg=float(np.abs(pitch).max()),
-        sink_mm=sink,
+        sink_mm=feet["sink"],
         drive=get_drive(options.drive).name,
         terrain=options.terrain.spec,
         timestep_s=float(h),
