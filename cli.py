@@ -496,8 +496,8 @@ def finish_live(session: Any, report: Any, hold: bool) -> None:
                    "controller.inputs / controller.outputs.")
 @click.option("--scope", "scope_file", type=OutputFile(), default=None,
               help="Write the program's SCOPE/TRIGGER capture as CSV (sample, tick, time_s, channel).")
-@click.option("--speed", type=click.FloatRange(0, 1000), default=1.0, show_default=True,
-              help="With --live: simulated seconds per real second (0 = as fast as it can).")
+@click.option("--speed", type=opt("live_speed"), default=1.0, show_default=True,
+              help="With --live: simulated seconds per real second, in [0, 1000] (0 = as fast as it can).")
 @live_options
 def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_file: Path | None,
             seconds: float | None, robot_file: Path | None,

@@ -239,6 +239,7 @@ OPTION_BOUNDS: dict[str, Bounds] = {
     "tolerance": Bounds(0, 1e9, unit="pulses"),
     "timeout": Bounds(0, 60.0, lo_open=True, unit="s"),
     "speed": Bounds(0.001, 1000.0),
+    "live_speed": Bounds(0.0, 1000.0),  # hil sim --live --speed: 0 = as fast as it can
     #: a line rate; there is no "0 = unpaced": leave --baud out for the default
     "baud": Bounds(50, 4_000_000, integer=True, unit="baud"),
 }

@@ -15,7 +15,7 @@ from live_support import JS_CHECKS, JS_LAST_TIME, LiveRun, chromium, need_browse
 def trot(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("live")
     prog = out / "trot.bas"
-    r = run_cli("generate", "-o", prog, "--cycles", "30")  # 31 s at 1x: still running while the page loads
+    r = run_cli("generate", "-o", prog, "--cycles", "60")  # 61 s at 1x: still running while the page loads
     assert r.returncode == 0, r.stderr
     return prog
 
