@@ -84,13 +84,24 @@ def test_an_endless_program_passes_until_the_time_limit(tmp_path):
 # ----------------------------------------------------------------------------- tampering
 
 
+def _table_entry(lines: list[str], index: int) -> tuple[int, int]:
+    """The line of ``TABLE(start, v0, v1, ...)`` that fills TABLE(index), and the field of it (1 = v0)."""
+    for k, line in enumerate(lines):
+        if line.startswith("TABLE("):
+            fields = line[len("TABLE("):-1].split(",")
+            start = int(fields[0])
+            if start <= index < start + len(fields) - 1:
+                return k, index - start + 1
+    raise AssertionError(f"no TABLE line fills TABLE({index})")
+
+
 def test_one_changed_table_value_fails_segment_ends_precisely(programs, tmp_path):
     src = programs["quintic", "trot"]
     lines = _lines(src)
-    i = next(k for k, line in enumerate(lines) if line.startswith("TABLE(40,"))
+    i, j = _table_entry(lines, 42)  # TABLE(42): row 5, column 2 = RF.hip
     vals = lines[i][len("TABLE("):-1].split(",")
-    old = int(vals[3])  # TABLE(42): row 5, column 2 = RF.hip
-    vals[3] = str(old + 7)
+    old = int(vals[j])
+    vals[j] = str(old + 7)
     lines[i] = "TABLE(" + ",".join(vals) + ")"
     res = simulate_program(_copy(src, tmp_path, "val", "\r\n".join(lines)))
     c = res.report.check("segment_ends")
