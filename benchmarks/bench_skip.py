@@ -53,6 +53,7 @@ def main(argv: list[str]) -> int:
         diff = sp.mismatch(full, fast)
         if diff is not None:
             bad.append((diff, case.source))
+            stats["wrong verdicts"] += full.verdict != fast.verdict or full.error != fast.error
         if stats["programs"] % 1000 == 0:
             print(f"  {stats['programs']} programs, {len(bad)} mismatches", file=sys.stderr, flush=True)
 
@@ -65,7 +66,7 @@ def main(argv: list[str]) -> int:
     print(f"  verdicts: {p - stats['failed'] - stats['errors']} pass, {stats['failed']} fail, "
           f"{stats['errors']} run-time errors")
     print(f"  CPU: every tick {cpu['full']:.1f} s, with the skip {cpu['skip']:.1f} s")
-    print(f"mismatches: {len(bad)}")
+    print(f"mismatches: {len(bad)} (of them different verdicts or errors: {stats['wrong verdicts']})")
     for diff, src in bad[:5]:
         print(f"--- {diff}\n{src}")
     return 1 if bad else 0
