@@ -111,10 +111,8 @@ class SchedulerMixin:
         return BasicError(fname, max(line, 1), max(col, 1), msg)
 
     def _exec(self, t: _Task, budget: int, online: bool = False) -> None:
-        """Run task ``t`` until it blocks, ends or used ``budget`` statements.
-
-        :meth:`StreamMixin._stream` (fastpath.py) holds an inlined copy of this loop (hot path, one call
-        less per segment boundary): a change here goes there too."""
+        """Run task ``t`` until it blocks, ends or used ``budget`` statements (the fast path of
+        fastpath.py runs its waiting task through this too)."""
         self._execs += 1
         pc = t.pc
         start = budget
