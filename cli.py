@@ -1097,7 +1097,7 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
         raise click.UsageError("missing option '--port'")
     if ip is not None:
         raise click.UsageError("--ip is for --via zmotion and --via modbus")
-    baud = baud or 115200
+    baud_given, baud = baud is not None, baud or 115200
     bar = _Bar("upload", not quiet)
     line = _SampleLine((sys.stderr.isatty() if show_progress is None else show_progress) and not quiet, bar)
 
@@ -1122,6 +1122,11 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
                 f"mean {t['mean_ticks_between_samples'] or 0:.1f} ticks apart; "
                 f"samples aligned by controller tick (tolerance {tolerance:g} pulses)")
 
+    from hil.link.client import retry_hint
+
+    hint = retry_hint(rep.upload, baud, baud_given=baud_given)
+    if hint:
+        click.echo(f"zmc-gait: note: {hint}", err=True)
     _finish_serial_report(rep, report_file, quiet, summary, live, hold)
 
 # ----------------------------------------------------------------------------- physics

@@ -17,6 +17,7 @@ from codegen.robot import default_robot
 from codegen.trajectory import TrajectoryParams, make
 from hil.link.client import LinkClient, UploadResult, retry_hint
 from hil.link.replay import SamplingInterrupted, replay_serial
+from hil.link.server import LinkServer, TcpServer
 from link_support import entry_run, make_sim, small_program, write_generated
 
 
@@ -135,6 +136,18 @@ def test_many_retries_suggest_the_baud_rate_unless_it_was_given():
     assert retry_hint(_result(113, 113), 115200, baud_given=True) is None
     assert retry_hint(_result(8, 10), 115200, baud_given=False) is None
     assert retry_hint(_result(20, 200), 115200, baud_given=False) is None
+
+
+def test_upload_to_a_slower_line_without_baud_ends_with_the_baud_hint(tmp_path):
+    prog = write_generated(tmp_path)  # about 11 KB: a few seconds at 38400
+    server = LinkServer()
+    with TcpServer(server, port=0, baud=38400).start() as ep:  # paced at 38400; the sender assumes 115200
+        url = f"socket://127.0.0.1:{ep.port}"
+        r = entry_run("upload", str(prog), "--port", url)
+        assert r.exit_code == 0, r.output
+        notes = [ln for ln in r.stderr.splitlines() if ln.startswith("zmc-gait: note: ")]
+        assert len(notes) == 1 and "at 115200 baud" in notes[0] and "--baud" in notes[0]
+        assert server.committed == prog.read_bytes()
 
 
 # ----------------------------------------------------------------------------- messages
