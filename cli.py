@@ -127,7 +127,7 @@ TRAJECTORY_KEYS = ("step", "lift", "period", "duty", "backswing", "retraction", 
 
 def pop_trajectory_params(kwargs: dict[str, Any], robot: Any, default_duty: float = 0.5):
     """Remove the trajectory options from ``kwargs`` and build validated TrajectoryParams."""
-    from codegen.trajectory import TrajectoryParams
+    from codegen.motion.trajectory import TrajectoryParams
 
     values = {k: kwargs.pop(k) for k in TRAJECTORY_KEYS}
     if values["duty"] is None:
@@ -181,8 +181,8 @@ def robot() -> None:
               help="text: the commented TOML robot file; json: every setting, h1 and the assumed list.")
 def robot_show(robot_file: Path | None, fmt: str) -> None:
     """Print the robot in force, with every assumed setting marked."""
-    from codegen import robotfile
-    from codegen.robot import load_robot
+    from codegen.model import robotfile
+    from codegen.model.robot import load_robot
 
     r = load_robot(robot_file)
     click.echo(robotfile.describe_json(r) if fmt == "json" else robotfile.describe(r), nl=False)
@@ -193,8 +193,8 @@ def robot_show(robot_file: Path | None, fmt: str) -> None:
 @click.option("--force", is_flag=True, help="Overwrite FILE if it exists.")
 def robot_init(file: Path, force: bool) -> None:
     """Write the built-in robot as an editable, commented TOML FILE."""
-    from codegen import robotfile
-    from codegen.robot import default_robot
+    from codegen.model import robotfile
+    from codegen.model.robot import default_robot
 
     if file.exists() and not force:
         fail(f"{file} exists (use --force to overwrite)")
@@ -229,8 +229,9 @@ def sample(kind: str, dt: float, cycles: float, fmt: str, output: str, robot_fil
 
     CSV columns: t,x,y,vx,vy,ax,ay (s, mm, mm/s, mm/s^2), full float precision.
     """
-    from codegen import report, trajectory
-    from codegen.robot import load_robot
+    from codegen.analysis import report
+    from codegen.motion import trajectory
+    from codegen.model.robot import load_robot
 
     r = load_robot(robot_file)
     params = pop_trajectory_params(kw, r)
@@ -256,8 +257,9 @@ def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output
     motor_hip/motor_knee are crank angles in the leg's own frame, before the motor's direction sign
     and zero offset (pulses: see generate).
     """
-    from codegen import gait, report, trajectory
-    from codegen.robot import load_robot
+    from codegen.motion import gait, trajectory
+    from codegen.analysis import report
+    from codegen.model.robot import load_robot
 
     r = load_robot(robot_file)
     g = gait.get_gait(gait_name)
@@ -269,7 +271,7 @@ def angles(kind: str, gait_name: str, dt: float, cycles: float, fmt: str, output
 
 
 # ----------------------------------------------------------------------------- compare / plot
-# (metrics and plots: see codegen.metrics, codegen.plots)
+# (metrics and plots: see codegen.analysis.metrics, codegen.analysis.plots)
 
 FIGURE_NAMES = ("paths", "displacement", "velocity", "acceleration", "joints", "joint-velocity", "motors")
 
@@ -289,15 +291,15 @@ def compare(fmt: str, plot_file: Path | None, output: str, robot_file: Path | No
     peak_speed_x/y, peak_accel_x/y, peak_jerk_x/y, liftoff_accel_x/y, touchdown_accel_x/y,
     seam_accel_jump, envelope_area, body_speed_no_slip, body_speed_paper (mm, s).
     """
-    from codegen import metrics
+    from codegen.analysis import metrics
     from codegen.fileio import atomic_write_many
-    from codegen.robot import load_robot
+    from codegen.model.robot import load_robot
 
     r = load_robot(robot_file)
     params = pop_trajectory_params(kw, r)
     files: dict[Path, str | bytes] = {}
     if plot_file is not None:
-        from codegen import plots
+        from codegen.analysis import plots
 
         files[plot_file] = plots.render_figure("paths", params, r, plots.format_for(plot_file))
     ms = metrics.compare_all(params)
@@ -327,8 +329,9 @@ def plot(figure_name: str, kind: str, gait_name: str, output: Path, robot_file: 
     --trajectory and --gait choose the motors figure's trajectory and gait; the other figures
     show all three trajectory kinds.
     """
-    from codegen import gait, plots
-    from codegen.robot import load_robot
+    from codegen.motion import gait
+    from codegen.analysis import plots
+    from codegen.model.robot import load_robot
 
     plots.format_for(output)
     r = load_robot(robot_file)
@@ -338,7 +341,7 @@ def plot(figure_name: str, kind: str, gait_name: str, output: Path, robot_file: 
     wrote(output)
 
 # ----------------------------------------------------------------------------- generate
-# (pulse tables and programs: see codegen.pulses, codegen.render)
+# (pulse tables and programs: see codegen.program.pulses, codegen.program.render)
 
 
 @main.command()
@@ -375,9 +378,10 @@ def generate(kind: str, gait_name: str, cycles: int, dt: float, template: str, l
     Checks closure, pulse rates, accelerations, soft limits and the TABLE float range
     first; a broken limit stops with exit code 2 and writes nothing.
     """
-    from codegen import gait, render
-    from codegen.bundle import write_bundle
-    from codegen.robot import load_robot
+    from codegen.motion import gait
+    from codegen.program import render
+    from codegen.program.bundle import write_bundle
+    from codegen.model.robot import load_robot
 
     if output is None and not dry_run:
         raise click.UsageError("-o/--output is required unless --dry-run is given")
@@ -516,11 +520,11 @@ def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_f
     """
     from codegen.errors import ValidationFailed
     from codegen.fileio import atomic_write
-    from codegen.robot import load_robot
+    from codegen.model.robot import load_robot
     from hil import sim
 
     if plot_file is not None:
-        from codegen.plots import format_for
+        from codegen.analysis.plots import format_for
 
         format_for(plot_file)  # refuse a bad suffix before any work
     r = load_robot(robot_file) if robot_file is not None else None
@@ -817,13 +821,13 @@ def upload_command(program: Path | None, port: str | None, via: str | None, ip: 
         if pulses is None:
             if program is None:
                 raise click.UsageError("--modbus needs --pulses FILE or PROGRAM (its NAME.pulses.csv)")
-            from codegen.bundle import Bundle
+            from codegen.program.bundle import Bundle
 
             pulses = Bundle.paths(program).pulses_csv
         table = load_pulses(pulses)
         bar = _Bar("modbus", not quiet)
         try:
-            from codegen.robot import load_robot
+            from codegen.model.robot import load_robot
 
             ctl = load_robot(robot_file).controller
             baud = ctl.baud if baud is None else baud
@@ -934,7 +938,7 @@ def sim_serve(use_pty: bool, tcp_port: int | None, baud: int | None, faults: str
     2*axis, coils IN(n) at 10000 + n and OP(n) at 20000 + n. A run-time error stops the program
     (state "error", message readable by the host); the server keeps serving.
     """
-    from codegen.robot import load_robot
+    from codegen.model.robot import load_robot
     from hil.controller import controller_for
     from hil.link.faults import FaultConfig
     from hil.link.server import LinkServer, PtyServer, TcpServer, default_player
@@ -1053,7 +1057,7 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
       waiting for its start flag; set it over Modbus and sample DPOS at 4x 10000 + 2*axis.
     The report says how the samples were aligned in time and the tolerance that follows.
     """
-    from codegen.robot import load_robot
+    from codegen.model.robot import load_robot
 
     from hil.link.replay import replay_serial
 
@@ -1130,7 +1134,7 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
     _finish_serial_report(rep, report_file, quiet, summary, live, hold)
 
 # ----------------------------------------------------------------------------- physics
-# (MuJoCo check: see codegen.physics)
+# (MuJoCo check: see codegen.analysis.physics)
 
 
 @main.command()
@@ -1149,7 +1153,7 @@ def serial_command(program: Path, port: str | None, via: str | None, ip: str | N
               help="Drive model: prototype = the robot file's assumed servo gains and torque limit; "
                    "ideal = stiff joint tracking (stands in for the paper's ADAMS model).")
 @click.option("--terrain", default="flat", show_default=True,
-              help="flat, slope:DEG, rough:MM[:SEED], mu:F, comma-separated (see codegen/terrain.py).")
+              help="flat, slope:DEG, rough:MM[:SEED], mu:F, comma-separated (see codegen/analysis/terrain.py).")
 @click.option("--perturb", is_flag=True,
               help="Walk under the declared perturbations (friction, gains, mass, inertia, centre of mass, time "
                    "step, contact, settle) and print each measure as nominal [min .. max]; rankings count only "
@@ -1180,16 +1184,17 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
     demand at the cranks and the assumptions in force. JSON: a list of objects, one per
     trajectory. Exit 1 when a walk does not walk as planned (a swing foot loaded or low).
     """
-    from codegen import gait, physics as phys
+    from codegen.motion import gait
+    from codegen.analysis import physics as phys
     from codegen.errors import ValidationFailed
-    from codegen.robot import load_robot
+    from codegen.model.robot import load_robot
 
     r = load_robot(robot_file)
     g = gait.get_gait(gait_name)
     kind = _apply_params_file(params_file, kw, kind)
     params = pop_trajectory_params(kw, r, gait.default_duty(r, g))
     kinds = ["quintic", "cycloid", "cubic"] if kind == "all" else [kind]
-    from codegen.terrain import parse_terrain
+    from codegen.analysis.terrain import parse_terrain
 
     options = phys.PhysicsOptions(drive=drive, terrain=parse_terrain(terrain), timestep_s=timestep_s, body=body_mode)
     if perturb:
@@ -1203,7 +1208,7 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
             raise ValidationFailed(f"physics: nominal walk {message}")
         return
     if plot_file is not None:
-        from codegen.plots import format_for
+        from codegen.analysis.plots import format_for
 
         format_for(plot_file)  # refuse a bad suffix before simulating
     start = time.perf_counter()
@@ -1226,7 +1231,7 @@ def physics(kind: str, gait_name: str, seconds: float, friction: float | None, f
 
 
 # ----------------------------------------------------------------------------- optimize
-# (Optuna study against the physics check: see codegen.optimize)
+# (Optuna study against the physics check: see codegen.analysis.optimize)
 
 
 def _apply_params_file(params_file: Path | None, kw: dict[str, Any], kind: str) -> str:
@@ -1235,7 +1240,7 @@ def _apply_params_file(params_file: Path | None, kw: dict[str, Any], kind: str) 
         return kind
     from click.core import ParameterSource
 
-    from codegen.optimize import apply_params_file
+    from codegen.analysis.optimize import apply_params_file
 
     ctx = click.get_current_context()
     explicit = {k for k in list(kw) + ["kind"] if ctx.get_parameter_source(k) == ParameterSource.COMMANDLINE}
@@ -1294,12 +1299,12 @@ def optimize(kind: str, objectives: str, trials: int, workers: int, storage: str
     acceleration, TABLE size); one that fails is recorded as infeasible and not simulated.
     The study is stored in --storage and resumes when run again.
     """
-    from codegen import optimize as opt
+    from codegen.analysis import optimize as opt
     from codegen.fileio import atomic_write
-    from codegen.robot import load_robot
+    from codegen.model.robot import load_robot
 
     if plot_file is not None:
-        from codegen.plots import format_for
+        from codegen.analysis.plots import format_for
 
         format_for(plot_file)
     r = load_robot(robot_file)
@@ -1341,7 +1346,7 @@ def optimize(kind: str, objectives: str, trials: int, workers: int, storage: str
 
 
 # ----------------------------------------------------------------------------- track
-# (measured foot path against the plan: see codegen.track)
+# (measured foot path against the plan: see codegen.analysis.track)
 
 
 @main.command("track")
@@ -1368,12 +1373,12 @@ def track_command(program: Path, measured: Path, leg: str | None, columns: str |
     and overall. Exit 0 with a report, 1 when the alignment is not trustworthy (the reason
     is printed, no deviation is reported), 2 on bad input.
     """
-    from codegen import track as tk
+    from codegen.analysis import track as tk
     from codegen.errors import ValidationFailed
     from codegen.fileio import atomic_write
 
     if plot_file is not None:
-        from codegen.plots import format_for
+        from codegen.analysis.plots import format_for
 
         format_for(plot_file)  # refuse a bad suffix before any work
     cols = tk.parse_columns(columns) if columns is not None else None
@@ -1414,8 +1419,8 @@ def run_command(outdir: Path, kind: str, cycles: int, physics_seconds: float, ro
     Exit 0 when every stage passes, 1 when a check fails, 2 on bad input.
     """
     from codegen.errors import ValidationFailed
-    from codegen.gait import default_duty, get_gait
-    from codegen.robot import load_robot
+    from codegen.motion.gait import default_duty, get_gait
+    from codegen.model.robot import load_robot
     from hil.job import run_job
 
     r = load_robot(robot_file)

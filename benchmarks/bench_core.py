@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from codegen.gait import gait_track, get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams, make, quintic_coefficients, Knot
+from codegen.motion.gait import gait_track, get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams, make, quintic_coefficients, Knot
 from timing import best_of  # benchmarks/timing.py
 
 

@@ -1,6 +1,6 @@
 """Benchmark (run by hand): generate the trot program at 1 ms sampling.
 
-Times the whole library path (``codegen.render.generate``: pulse table, checks,
+Times the whole library path (``codegen.program.render.generate``: pulse table, checks,
 TABLE lines, template, manifest) against a baseline in the same process: the
 bare numpy computation of the same pulse table (``gait_track`` motor angles and
 the rounding to pulses) with nothing else.  Prints best-of-N wall times, their
@@ -15,10 +15,10 @@ import argparse
 
 import numpy as np
 
-from codegen.gait import gait_track, get_gait
-from codegen.render import generate
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.gait import gait_track, get_gait
+from codegen.program.render import generate
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams, make
 from timing import best_of  # benchmarks/timing.py
 
 

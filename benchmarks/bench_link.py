@@ -22,10 +22,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from codegen.gait import get_gait  # noqa: E402
-from codegen.render import generate  # noqa: E402
-from codegen.robot import default_robot  # noqa: E402
-from codegen.trajectory import TrajectoryParams  # noqa: E402
+from codegen.motion.gait import get_gait  # noqa: E402
+from codegen.program.render import generate  # noqa: E402
+from codegen.model.robot import default_robot  # noqa: E402
+from codegen.motion.trajectory import TrajectoryParams  # noqa: E402
 from hil.link import sim  # noqa: E402
 from hil.link.client import LinkClient  # noqa: E402
 from hil.link.server import LinkServer, PtyServer  # noqa: E402

@@ -30,11 +30,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from timing import best_of  # noqa: E402  benchmarks/timing.py
-from codegen import render  # noqa: E402
+from codegen.program import render  # noqa: E402
 from codegen.fileio import atomic_write_many  # noqa: E402
-from codegen.gait import get_gait  # noqa: E402
-from codegen.robot import default_robot  # noqa: E402
-from codegen.trajectory import TrajectoryParams  # noqa: E402
+from codegen.motion.gait import get_gait  # noqa: E402
+from codegen.model.robot import default_robot  # noqa: E402
+from codegen.motion.trajectory import TrajectoryParams  # noqa: E402
 from hil.live.session import LiveSession  # noqa: E402
 from hil.sim import simulate_program  # noqa: E402
 

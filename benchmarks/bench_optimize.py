@@ -32,9 +32,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from codegen import optimize as opt
-from codegen import physics as phys
-from codegen.robot import default_robot
+from codegen.analysis import optimize as opt
+from codegen.analysis import physics as phys
+from codegen.model.robot import default_robot
 from timing import bare_mj_step as bare, best_of  # benchmarks/timing.py
 
 
@@ -73,9 +73,9 @@ TABLE_ROWS = (
 
 
 def table(best: Path, terrains: list[str], seconds: float, also: list[Path] = ()) -> None:
-    from codegen.gait import default_duty, get_gait
-    from codegen.terrain import parse_terrain
-    from codegen.trajectory import TrajectoryParams
+    from codegen.motion.gait import default_duty, get_gait
+    from codegen.analysis.terrain import parse_terrain
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     kind, values = opt.load_params_file(best)

@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import argparse
 
-from codegen import physics as phys
-from codegen.gait import default_duty, get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.analysis import physics as phys
+from codegen.motion.gait import default_duty, get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 from timing import bare_mj_step as bare, best_of  # benchmarks/timing.py
 
 SECONDS = 10.0

@@ -34,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from codegen.robot import default_robot  # noqa: E402
+from codegen.model.robot import default_robot  # noqa: E402
 from hil.controller import controller_for  # noqa: E402
 from hil.sim import StartRelease  # noqa: E402
 
@@ -133,10 +133,10 @@ def bench(source: str, seconds: float, repeats: int) -> tuple[float, float, floa
 
 def _generated_trot(out: str) -> str:
     """The generated trot with --cycles 0, written as a bundle; returns the .bas path."""
-    from codegen import render
-    from codegen.bundle import write_bundle
-    from codegen.gait import get_gait
-    from codegen.trajectory import TrajectoryParams
+    from codegen.program import render
+    from codegen.program.bundle import write_bundle
+    from codegen.motion.gait import get_gait
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     prog = render.generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),
@@ -207,7 +207,7 @@ def hil_main() -> int:
         prelude = f"import sys; sys.path.insert(0, {ROOT!r})\n"
         run_hour = prelude + f"import cli\ntry:\n    cli.entry(['hil', 'sim', {bas!r}, '--seconds', '3600'])\n" \
                              "except SystemExit:\n    pass"
-        imports = prelude + "import cli, hil.sim, hil.validate, hil.controller, codegen.bundle, codegen.pulses"
+        imports = prelude + "import cli, hil.sim, hil.validate, hil.controller, codegen.program.bundle, codegen.program.pulses"
         rss_hour = _child_maxrss_mb(run_hour)
         rss_base = _child_maxrss_mb(imports)
         print(f"  peak memory, one-hour hil sim: {rss_hour:.0f} MB (imports alone: {rss_base:.0f} MB)")

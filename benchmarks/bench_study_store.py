@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import optuna  # noqa: E402
 from optuna.storages.journal import JournalFileBackend, JournalStorage  # noqa: E402
 
-from codegen import study_store  # noqa: E402
+from codegen.analysis import study_store  # noqa: E402
 
 
 def best_of(fn, n: int = 5) -> float:

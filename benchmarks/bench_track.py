@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import track as tk
+from codegen.analysis import track as tk
 from codegen.fileio import atomic_write_many
-from codegen.gait import get_gait
-from codegen.kinematics import motors_to_foot
-from codegen.render import generate
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.motion.kinematics import motors_to_foot
+from codegen.program.render import generate
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 from timing import best_of  # benchmarks/timing.py
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "docs" / "track-example.csv"

@@ -173,7 +173,7 @@ def main() -> None:
             times = [r[0] for r in runs]
             calls, n_exec = runs[0][1], runs[0][2]
             base = [run_baseline(so, bas, n_exec) for _ in range(args.repeat)]
-            from codegen.bundle import load_bundle
+            from codegen.program.bundle import load_bundle
 
             values = load_bundle(bas, require_table=True).table.positions.size
             med, bmed = statistics.median(times), statistics.median(base)

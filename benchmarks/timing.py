@@ -18,13 +18,13 @@ def best_of(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
 
 
 def bare_mj_step(robot: Any, model: Any, steps: int) -> None:
-    """The engine's own speed: ``model`` (built by ``codegen.physics.build_model`` for ``robot``)
+    """The engine's own speed: ``model`` (built by ``codegen.analysis.physics.build_model`` for ``robot``)
     stepped ``steps`` times by a plain ``mj_step`` loop from the rest pose, constant commands,
     no sensor copy, nothing measured (the ``bare`` baseline of bench_physics and bench_optimize)."""
     import mujoco
     import numpy as np
 
-    from codegen import physics as phys
+    from codegen.analysis import physics as phys
 
     data = mujoco.MjData(model)
     rest = np.radians([robot.leg.rest_theta1_deg, robot.leg.rest_theta2_deg] * 4)

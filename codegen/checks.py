@@ -32,7 +32,7 @@ from typing import Any, Iterator
 
 import click
 
-from .errors import ParameterError, ZmcGaitError
+from codegen.errors import ParameterError, ZmcGaitError
 
 # --------------------------------------------------------------------------- limits that bound work
 

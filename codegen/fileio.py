@@ -18,7 +18,7 @@ Outputs (:func:`atomic_write`, :func:`atomic_write_many`)
       a link to a special file is refused like the file itself;
     * an existing file keeps its permission bits; a new one gets ``0666 & ~umask``.
 
-The three-file program bundle has its own writer (:mod:`codegen.bundle`), built on these.
+The three-file program bundle has its own writer (:mod:`codegen.program.bundle`), built on these.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import click
 
-from .errors import InputError, OutputError
+from codegen.errors import InputError, OutputError
 
 MiB = 1024 * 1024
 #: Default cap of an input file, bytes.
@@ -214,7 +214,7 @@ def atomic_write_many(files: dict[Path, str | bytes]) -> None:
     of them are written (and every target checked) are they renamed into place.  If a rename
     still fails, the remaining temporaries are removed and the error raised: each file is then
     either its complete old or its complete new version (no file is deleted).  For a set of
-    files that must change together use the bundle writer (:mod:`codegen.bundle`).
+    files that must change together use the bundle writer (:mod:`codegen.program.bundle`).
     """
     staged: list[tuple[Path, Path, str]] = []
     try:

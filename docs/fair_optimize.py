@@ -1,7 +1,7 @@
 """The fair comparison of docs/physics.md (issue 19): every family optimised the same way, several seeds each.
 
 Each trajectory family (quintic, cycloid, cubic) is searched by ``zmc-gait optimize``'s own
-library (:func:`codegen.optimize.run_study`) under the same shared bounds (lift, duty, period;
+library (:func:`codegen.analysis.optimize.run_study`) under the same shared bounds (lift, duty, period;
 the quintic also its shape parameters), the same limits (the generator's checks) and the
 same constraints (did not fall, walks as planned), for the objective ``total_slip`` (stance
 + swing sliding per step), on the default robot's free-body trot.  Each family's best of
@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import optimize as opt
-from codegen import physics as phys
-from codegen.gait import default_duty, get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.analysis import optimize as opt
+from codegen.analysis import physics as phys
+from codegen.motion.gait import default_duty, get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 
 KINDS = ("quintic", "cycloid", "cubic")
 

@@ -76,9 +76,9 @@ def fig_motor_ranges() -> str:
     """The left-hind crank angles of the paper's quintic (unplaced, as math.md's reference)."""
     import numpy as np
 
-    from codegen.kinematics import solve_leg
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams, make
+    from codegen.motion.kinematics import solve_leg
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams, make
 
     robot = default_robot()
     s = make("quintic", TrajectoryParams(h1=robot.leg.h1)).sample(np.linspace(0.0, 1.0, 10001))

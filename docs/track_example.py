@@ -1,7 +1,7 @@
 """Make docs/track-example.csv: a synthetic laser-tracker recording of the left-hind foot (run by hand).
 
 There is no tracker here, so the "measurement" is the MuJoCo walk of the trot
-program's own pulse table (codegen.tracksynth.foot_trace: the foot relative to
+program's own pulse table (codegen.analysis.tracksynth.foot_trace: the foot relative to
 its hip, as a tracker sees it with the body on a stand), put into a tracker
 frame and clock with the known values below.  The program is what
 
@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from codegen import tracksynth as ts
+from codegen.analysis import tracksynth as ts
 from codegen.fileio import atomic_write_many
-from codegen.gait import default_duty, get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import default_duty, get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 
 CYCLES = 10  #: zmc-gait generate's default
 SETTLE_S = 0.5  #: the physics check's default settle time before the walk

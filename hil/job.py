@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from codegen import metrics, physics, plots
-from codegen.bundle import write_bundle
+from codegen.analysis import metrics, physics, plots
+from codegen.program.bundle import write_bundle
 from codegen.fileio import atomic_write, atomic_write_many
-from codegen.gait import default_duty, get_gait
-from codegen.render import generate
-from codegen.robot import Robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import default_duty, get_gait
+from codegen.program.render import generate
+from codegen.model.robot import Robot
+from codegen.motion.trajectory import TrajectoryParams
 from hil import sim
 from hil.plots import save_sim_plot
 

@@ -21,8 +21,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from codegen.fileio import atomic_write  # noqa: E402
-from codegen.gait import gait_track, leg_times, place  # noqa: E402
-from codegen.plots import format_for  # noqa: E402
+from codegen.motion.gait import gait_track, leg_times, place  # noqa: E402
+from codegen.analysis.plots import format_for  # noqa: E402
 from hil.validate import _decode_feet, _leg_bounds, _Ctx, _table_legs  # noqa: E402
 
 _LEG_COLORS = {"LF": "tab:blue", "RF": "tab:orange", "LH": "tab:green", "RH": "tab:red"}

@@ -27,7 +27,7 @@ The checks, in report order (``-`` marks the ones that need no table):
 ``accel`` -
     Inside the table, acceleration is measured on **segment-average velocities**,
     ``(v[s+1] - v[s]) / dt`` with ``v[s] = Δp over segment s / dt`` (the definition of
-    :func:`codegen.pulses.segment_accels`, here on the replayed positions, seams
+    :func:`codegen.program.pulses.segment_accels`, here on the replayed positions, seams
     between cycles and the start from / stop to standstill included).  Per-tick
     differences are the wrong measure for a piecewise-linear trace: velocity is
     constant for ``dt_ticks`` ticks and then steps, so the per-tick second
@@ -101,14 +101,14 @@ from typing import TYPE_CHECKING, Any, Iterable
 import numpy as np
 
 from codegen.errors import ParameterError, UnreachableError
-from codegen.gait import Gait, PlacedTrajectory, gait_track, leg_times, place
-from codegen.kinematics import motors_to_foot
-from codegen.pulses import FLOAT_EXACT_LIMIT, crank_angles
-from codegen.robot import Leg, Motor, Robot
-from codegen.trajectory import Trajectory, TrajectoryParams, make
+from codegen.motion.gait import Gait, PlacedTrajectory, gait_track, leg_times, place
+from codegen.motion.kinematics import motors_to_foot
+from codegen.program.pulses import FLOAT_EXACT_LIMIT, crank_angles
+from codegen.model.robot import Leg, Motor, Robot
+from codegen.motion.trajectory import Trajectory, TrajectoryParams, make
 
 if TYPE_CHECKING:  # pragma: no cover
-    from codegen.pulses import PulseTable
+    from codegen.program.pulses import PulseTable
     from hil.controller import Trace
 
 #: Check names in report order.

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams, make
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams, make
 
 
 @pytest.fixture(scope="session")

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from hypothesis import strategies as st
 
-from codegen.pulses import PulseTable
-from codegen.robot import default_robot
+from codegen.program.pulses import PulseTable
+from codegen.model.robot import default_robot
 from hil.controller import SimulatedController
 from hil.zbasic import BasicError
 

@@ -19,7 +19,7 @@ import pytest
 
 from codegen.errors import ZmcGaitError
 
-from codegen.bundle import (MAX_JSON_DEPTH, Bundle, BundleError, load_bundle, load_manifest, recover,
+from codegen.program.bundle import (MAX_JSON_DEPTH, Bundle, BundleError, load_bundle, load_manifest, recover,
                             write_bundle)
 
 ROOT = Path(__file__).resolve().parents[1]

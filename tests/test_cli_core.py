@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.trajectory import TrajectoryParams, make
 
 
 def test_sample_csv_header_and_rows_follow_the_contract(cli_run):
@@ -41,9 +41,9 @@ def test_angles_has_one_row_per_leg_per_sample(cli_run):
     assert [row[1] for row in rows[1:]] == ["LF", "RF", "LH", "RH"] * 2
     # LF lifts off at t = 0 from the placed stance end (issue 19: stance centred under the centre of mass), so
     # its angles are the library's for the placed path, no longer the rest pose -120 / 60 deg
-    from codegen.gait import default_duty, gait_track, get_gait
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams, make
+    from codegen.motion.gait import default_duty, gait_track, get_gait
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams, make
 
     robot, trot = default_robot(), get_gait("trot")
     lf = gait_track(robot, make("quintic", TrajectoryParams(h1=robot.leg.h1, duty=default_duty(robot, trot))), trot,
@@ -380,7 +380,7 @@ def _boom(*_a, **_k):
 
 
 def test_an_unexpected_exception_is_one_line_internal_error_exit_70(monkeypatch):
-    from codegen import report
+    from codegen.analysis import report
 
     monkeypatch.setattr(report, "samples_csv", _boom)
     r = run_entry("sample", "--dt", "0.5")
@@ -392,7 +392,7 @@ def test_an_unexpected_exception_is_one_line_internal_error_exit_70(monkeypatch)
 
 
 def test_debug_shows_the_traceback_of_an_internal_error(monkeypatch):
-    from codegen import report
+    from codegen.analysis import report
 
     monkeypatch.setattr(report, "samples_csv", _boom)
     r = run_entry("--debug", "sample", "--dt", "0.5")

@@ -6,8 +6,8 @@ from __future__ import annotations
 import csv
 import re
 
-from codegen.robot import default_robot
-from codegen.robotfile import render_toml
+from codegen.model.robot import default_robot
+from codegen.model.robotfile import render_toml
 from hil.controller import controller_for
 from tests.cli_entry import run_entry
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from codegen.controller_model import AxisUse, ControllerModel, ProgramRequirements
-from codegen.robot import robot_from_dict
+from codegen.model.controller_model import AxisUse, ControllerModel, ProgramRequirements
+from codegen.model.robot import robot_from_dict
 
 ZMC432 = ControllerModel()
 

@@ -144,7 +144,7 @@ def test_a_program_that_never_waits_stops_at_the_work_limit():
 
 
 def test_the_work_limit_is_reported_not_failed_for_a_generic_program():
-    from codegen.robot import default_robot
+    from codegen.model.robot import default_robot
     from hil.validate import validate
 
     c = SimulatedController(axes=8)
@@ -163,11 +163,11 @@ def _trot_bundle(tmp_path, name: str, edit) -> str:
     import hashlib
     import json
 
-    from codegen import render
-    from codegen.bundle import write_bundle
-    from codegen.gait import get_gait
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams
+    from codegen.program import render
+    from codegen.program.bundle import write_bundle
+    from codegen.motion.gait import get_gait
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     prog = render.generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),

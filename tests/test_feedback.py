@@ -11,10 +11,10 @@ import pytest
 
 import cli
 from codegen.errors import UnreachableError
-from codegen.gait import get_gait
-from codegen.pulses import build_pulse_table, largest_lift
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.gait import get_gait
+from codegen.program.pulses import build_pulse_table, largest_lift
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams, make
 from hil.link.client import LinkClient, UploadResult, retry_hint
 from hil.link.replay import SamplingInterrupted, replay_serial
 from hil.link.server import LinkServer, TcpServer

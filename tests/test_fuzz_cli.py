@@ -418,7 +418,7 @@ def _range_end_cases() -> list[tuple[str, str]]:
     """A robot file per numeric setting at each end of its stated range (codegen.checks.ROBOT_BOUNDS)."""
     from dataclasses import fields
 
-    from codegen import robot as R
+    from codegen.model import robot as R
     from codegen.checks import ROBOT_BOUNDS
 
     def end(b, which):

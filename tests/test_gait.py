@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from codegen.errors import ParameterError
-from codegen.gait import GAITS, gait_track, get_gait, leg_times
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.gait import GAITS, gait_track, get_gait, leg_times
+from codegen.motion.trajectory import TrajectoryParams, make
 
 
 def test_trot_pairs_the_diagonals():

@@ -14,10 +14,10 @@ import pytest
 from syrupy.extensions.single_file import SingleFileSnapshotExtension, WriteMode
 
 from codegen import __version__
-from codegen.gait import get_gait
-from codegen.render import generate
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.program.render import generate
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 from tests.cli_entry import run_entry
 
 

@@ -10,14 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from codegen import render
+from codegen.program import render
 from codegen.errors import ParameterError
 from codegen.fileio import atomic_write_many
-from codegen.gait import get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 from hil.controller import Trace
-from codegen.robotfile import robot_from_manifest
+from codegen.model.robotfile import robot_from_manifest
 from hil.sim import companion_paths, format_report, parse_inputs_script, simulate_program
 
 KINDS = ("quintic", "cycloid", "cubic")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from codegen.robot import default_robot
+from codegen.model.robot import default_robot
 from hil.job import run_job
 
 

@@ -10,8 +10,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from codegen.errors import UnreachableError
-from codegen.kinematics import fk, ik, linkage_forward, linkage_inverse, motors_to_foot, solve_leg
-from codegen.trajectory import H1_PAPER, make
+from codegen.motion.kinematics import fk, ik, linkage_forward, linkage_inverse, motors_to_foot, solve_leg
+from codegen.motion.trajectory import H1_PAPER, make
 
 
 def test_rest_pose_is_minus_120_and_60_degrees_at_0_minus_h1(robot):

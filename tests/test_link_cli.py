@@ -163,10 +163,10 @@ def test_sim_serve_usage_errors():
 
 def _write_program(tmp_path, robot=None, cycles=2, name="trot"):
     """Generate a trot program (optionally for another robot) into tmp_path; returns the .bas."""
-    from codegen.gait import get_gait
-    from codegen.render import generate
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams
+    from codegen.motion.gait import get_gait
+    from codegen.program.render import generate
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = robot or default_robot()
     g = generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"), template="trot",
@@ -207,8 +207,8 @@ def test_hil_serial_too_short_is_reported_as_not_completed(tmp_path):
 def test_hil_serial_takes_the_robot_from_the_manifest(tmp_path):
     """A program generated for another robot (gear 5) validates against that robot, as in `hil sim`,
     not against the built-in one."""
-    from codegen.robot import default_robot
-    from codegen.robotfile import robot_from_manifest
+    from codegen.model.robot import default_robot
+    from codegen.model.robotfile import robot_from_manifest
 
     d = default_robot().to_dict()
     for leg in d["legs"].values():
@@ -242,7 +242,7 @@ def test_sim_serve_refuses_a_malformed_robot_file(tmp_path):
 
 
 def test_controller_for_a_robot_follows_its_servo_period_buffer_and_axis_map():
-    from codegen.robot import robot_from_dict
+    from codegen.model.robot import robot_from_dict
     from hil.controller import controller_for
 
     r = robot_from_dict({"controller": {"servo_period_s": 0.002, "motion_buffer": 16},

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from codegen.modbus_map import DEFAULT_MAP as MAP
+from codegen.program.modbus_map import DEFAULT_MAP as MAP
 from hil.link.client import LinkClient
 from hil.link.errors import ControllerRefusedError, NoReplyError, VerifyError
 from hil.link.faults import FaultConfig

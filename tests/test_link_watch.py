@@ -35,7 +35,7 @@ def trot(tmp_path_factory) -> Path:
 
 
 def _server(program: Path | str | None = None, speed: float = 4.0, unit: int = 1):
-    from codegen.robot import default_robot
+    from codegen.model.robot import default_robot
     from hil.controller import controller_for
     from hil.link.server import LinkServer
 

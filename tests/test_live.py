@@ -12,12 +12,12 @@ import urllib.request
 import numpy as np
 import pytest
 
-from codegen import render
+from codegen.program import render
 from codegen.errors import ParameterError
 from codegen.fileio import atomic_write_many
-from codegen.gait import get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 from hil.live.feed import LiveFeed, LivePlan
 from hil.live.server import parse_address, window_csv
 from hil.live.session import LiveSession

@@ -1,4 +1,4 @@
-"""Metrics of the foot trajectories (codegen.metrics) and the `compare` command."""
+"""Metrics of the foot trajectories (codegen.analysis.metrics) and the `compare` command."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cli import main
-from codegen import metrics as M
+from codegen.analysis import metrics as M
 from codegen.errors import ParameterError
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.trajectory import TrajectoryParams, make
 
 PAPER = TrajectoryParams()
 JSON_KEYS = [

@@ -14,11 +14,11 @@ import pytest
 from click.testing import CliRunner
 
 import cli
-from codegen import optimize as opt
+from codegen.analysis import optimize as opt
 from codegen.errors import InputError, OutputError, ParameterError
-from codegen.gait import get_gait
-from codegen.robot import default_robot
-from codegen.study_store import open_store
+from codegen.motion.gait import get_gait
+from codegen.model.robot import default_robot
+from codegen.analysis.study_store import open_store
 
 ROBOT = default_robot()
 WALK_S = 1.0

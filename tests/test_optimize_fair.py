@@ -8,10 +8,10 @@ from dataclasses import replace
 
 import pytest
 
-from codegen import optimize as opt
-from codegen import physics as phys
-from codegen.gait import default_duty, get_gait
-from codegen.robot import default_robot
+from codegen.analysis import optimize as opt
+from codegen.analysis import physics as phys
+from codegen.motion.gait import default_duty, get_gait
+from codegen.model.robot import default_robot
 
 _BASE = default_robot()
 ROBOT = replace(_BASE, physics=replace(_BASE.physics, timestep_s=0.00025))

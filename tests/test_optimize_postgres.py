@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from codegen import optimize as opt
-from codegen.robot import default_robot
+from codegen.analysis import optimize as opt
+from codegen.model.robot import default_robot
 
 
 def _pg_bin(name: str) -> str | None:
@@ -109,7 +109,7 @@ def test_a_postgresql_database_with_another_applications_tables_is_refused(postg
     import sqlalchemy
 
     from codegen.errors import ParameterError
-    from codegen.study_store import open_store
+    from codegen.analysis.study_store import open_store
 
     admin = sqlalchemy.create_engine(postgres_url, isolation_level="AUTOCOMMIT")
     with admin.connect() as con:

@@ -16,13 +16,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from codegen import physics as phys
+from codegen.analysis import physics as phys
 from codegen.errors import ParameterError
-from codegen.gait import get_gait
-from codegen.kinematics import fk, linkage_inverse
-from codegen.pulses import pulses_to_angles
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.motion.kinematics import fk, linkage_inverse
+from codegen.program.pulses import pulses_to_angles
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 
 ROBOT = default_robot()
 PARAMS = TrajectoryParams(h1=ROBOT.leg.h1)

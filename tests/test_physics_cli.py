@@ -7,7 +7,7 @@ import json
 from click.testing import CliRunner
 
 import cli
-from codegen import physics as phys
+from codegen.analysis import physics as phys
 
 
 def invoke(*args):

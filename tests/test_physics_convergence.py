@@ -9,10 +9,10 @@ from dataclasses import replace
 
 import pytest
 
-from codegen import physics as phys
-from codegen.gait import default_duty, get_gait
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.analysis import physics as phys
+from codegen.motion.gait import default_duty, get_gait
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 
 ROBOT = default_robot()
 TROT = get_gait("trot")

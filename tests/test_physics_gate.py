@@ -14,11 +14,11 @@ import pytest
 from click.testing import CliRunner
 
 import cli
-from codegen import physics as phys
-from codegen.gait import default_duty, gait_track, get_gait, place, stance_shift_mm
-from codegen.kinematics import crank_jacobian, linkage_forward
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams, make
+from codegen.analysis import physics as phys
+from codegen.motion.gait import default_duty, gait_track, get_gait, place, stance_shift_mm
+from codegen.motion.kinematics import crank_jacobian, linkage_forward
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams, make
 
 ROBOT = default_robot()
 TROT = get_gait("trot")

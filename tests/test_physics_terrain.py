@@ -9,12 +9,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from codegen import physics as phys
+from codegen.analysis import physics as phys
 from codegen.errors import ParameterError
-from codegen.gait import get_gait
-from codegen.robot import default_robot
-from codegen.terrain import ROUGH_CELL_MM, ROUGH_X_RANGE_MM, parse_terrain
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.model.robot import default_robot
+from codegen.analysis.terrain import ROUGH_CELL_MM, ROUGH_X_RANGE_MM, parse_terrain
+from codegen.motion.trajectory import TrajectoryParams
 
 ROBOT = default_robot()
 

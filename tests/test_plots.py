@@ -1,4 +1,4 @@
-"""The paper's figure families (codegen.plots) and the `plot` command."""
+"""The paper's figure families (codegen.analysis.plots) and the `plot` command."""
 
 from __future__ import annotations
 
@@ -13,11 +13,11 @@ import pytest
 from click.testing import CliRunner
 
 import cli
-from codegen import plots
+from codegen.analysis import plots
 from codegen.errors import ParameterError, UnreachableError
-from codegen.kinematics import solve_leg
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.kinematics import solve_leg
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams, make
 
 PAPER = TrajectoryParams()
 ROBOT = default_robot()

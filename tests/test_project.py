@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from codegen.errors import InputError
-from codegen.robot import default_robot
+from codegen.model.robot import default_robot
 from hil.controller import SimulatedController, controller_for
 from hil.project import decode_source, load_into, load_project
 from hil.zbasic import BasicError
@@ -254,9 +254,9 @@ def test_hil_sim_runs_a_project_with_a_missing_drive(tmp_path):
 
 
 def test_the_generated_trot_refuses_when_a_drive_is_missing(tmp_path):
-    from codegen import render
-    from codegen.gait import get_gait
-    from codegen.trajectory import TrajectoryParams
+    from codegen.program import render
+    from codegen.motion.gait import get_gait
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     prog = render.generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"), template="trot",

@@ -1,4 +1,4 @@
-"""Pulse tables (codegen.pulses): rounding, closure, CSV, rates and every violation kind."""
+"""Pulse tables (codegen.program.pulses): rounding, closure, CSV, rates and every violation kind."""
 
 from __future__ import annotations
 
@@ -11,16 +11,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from codegen import kinematics
+from codegen.motion import kinematics
 from codegen.errors import ParameterError, ViolationError
-from codegen.gait import gait_track, get_gait
-from codegen.pulses import (
+from codegen.motion.gait import gait_track, get_gait
+from codegen.program.pulses import (
     FLOAT_EXACT_LIMIT, PulseTable, angles_to_pulses, axis_peaks, build_pulse_table, check_table,
     positions_at, pulses_to_angles, raise_on_violations, rest_pulses, segment_accels, segment_rates,
     soft_limits_pulses,
 )
-from codegen.robot import default_robot, robot_from_dict
-from codegen.trajectory import TrajectoryParams, make
+from codegen.model.robot import default_robot, robot_from_dict
+from codegen.motion.trajectory import TrajectoryParams, make
 
 TROT = get_gait("trot")
 KINDS = ("quintic", "cycloid", "cubic")
@@ -410,7 +410,7 @@ def test_start_and_stop_from_standstill_are_accelerations_too(robot):
 
 
 def test_played_accels_add_the_start_and_the_stop_to_the_row_boundaries(quintic_table):
-    from codegen.pulses import played_accels
+    from codegen.program.pulses import played_accels
 
     acc, at = played_accels(quintic_table)
     r = segment_rates(quintic_table)
@@ -433,7 +433,7 @@ def test_trot_columns_are_the_left_legs_half_a_cycle_later_with_the_sign_flipped
 
 def test_a_table_too_long_to_hold_is_refused_before_it_is_built(robot):
     """--period 1e7 used to be killed by the OOM killer; now it is a named refusal."""
-    from codegen.pulses import MAX_ROWS, cycle_rows
+    from codegen.program.pulses import MAX_ROWS, cycle_rows
 
     with pytest.raises(ParameterError, match=rf"period=10000000.0 s at dt=0.01 s needs 1000000000 table rows; "
                                              rf"at most {MAX_ROWS} are allowed"):

@@ -1,4 +1,4 @@
-"""Rendered ZMC432 Basic programs (codegen.render + templates/*.bas.j2)."""
+"""Rendered ZMC432 Basic programs (codegen.program.render + templates/*.bas.j2)."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 
 from codegen import __version__
 from codegen.errors import ParameterError, ViolationError
-from codegen.gait import gait_track, get_gait, PlacedTrajectory
-from codegen.modbus_map import DEFAULT_MAP, ModbusMap
-from codegen.render import basic_number, comment_safe, decode_table_lines, generate, table_lines
-from codegen.robot import load_robot, robot_from_dict
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.gait import gait_track, get_gait, PlacedTrajectory
+from codegen.program.modbus_map import DEFAULT_MAP, ModbusMap
+from codegen.program.render import basic_number, comment_safe, decode_table_lines, generate, table_lines
+from codegen.model.robot import load_robot, robot_from_dict
+from codegen.motion.trajectory import TrajectoryParams, make
 
 TROT = get_gait("trot")
 
@@ -436,7 +436,7 @@ def test_unknown_template_is_refused(robot):
 @pytest.mark.parametrize("template", ["trot", "single-leg", "player"])
 def test_header_states_the_assumed_input_polarity_the_code_uses(robot, template):
     """The active level of the e-stop and stop inputs is an assumption (NO contacts): say it, and use it."""
-    from codegen.render import ESTOP_ACTIVE, STOP_ACTIVE
+    from codegen.program.render import ESTOP_ACTIVE, STOP_ACTIVE
 
     r = robot_from_dict({"controller": {"estop_input": 6, "stop_input": 4}})
     prog = gen(r, template=template, cycles=0)
@@ -470,7 +470,7 @@ def test_header_states_the_controller_model_with_assumed_limits_marked(trot):
 
 
 def test_a_measured_wiring_is_not_called_assumed():
-    from codegen.robot import DEFAULT_ASSUMED
+    from codegen.model.robot import DEFAULT_ASSUMED
 
     keep = [k for k in DEFAULT_ASSUMED if k not in ("motors.axis", "motors.atype", "motors.bus_node")]
     h = header(gen(robot_from_dict({"assumed": keep})))

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen.gait import get_gait
-from codegen.modbus_map import DEFAULT_MAP
-from codegen.render import generate
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import get_gait
+from codegen.program.modbus_map import DEFAULT_MAP
+from codegen.program.render import generate
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 from hil.controller import controller_for
 
 ROBOT = default_robot()

@@ -7,8 +7,8 @@ import tomllib
 import pytest
 
 from codegen.errors import RobotFileError
-from codegen.robot import load_robot, lookup, robot_from_dict
-from codegen.robotfile import render_toml
+from codegen.model.robot import load_robot, lookup, robot_from_dict
+from codegen.model.robotfile import render_toml
 
 
 def test_default_robot_is_the_papers(robot):
@@ -146,7 +146,7 @@ def test_malformed_wiring_names_the_key_and_what_is_allowed(data, message):
 
 
 def test_centre_of_mass_inertia_placement_and_motor_limits_are_assumed_settings_that_round_trip():
-    from codegen.robot import default_robot
+    from codegen.model.robot import default_robot
 
     r = default_robot()
     for key in ("body.com_x_mm", "body.com_z_mm", "body.ixx_kgm2", "body.iyy_kgm2", "body.izz_kgm2",
@@ -159,7 +159,7 @@ def test_centre_of_mass_inertia_placement_and_motor_limits_are_assumed_settings_
 
 
 def test_default_body_inertia_is_the_uniform_box_of_the_body_mass():
-    from codegen.robot import default_robot
+    from codegen.model.robot import default_robot
 
     r = default_robot()
     m = r.body.mass_kg - 4 * (r.physics.thigh_mass_kg + r.physics.shank_mass_kg)

@@ -21,10 +21,10 @@ from pathlib import Path
 import optuna
 import pytest
 
-from codegen import optimize as opt
-from codegen import study_store as ss
+from codegen.analysis import optimize as opt
+from codegen.analysis import study_store as ss
 from codegen.errors import ParameterError
-from codegen.robot import default_robot
+from codegen.model.robot import default_robot
 
 from cli_entry import run_entry
 

@@ -1,7 +1,7 @@
 """`zmc-gait track`: a measured foot path held against the plan (issue 13).
 
 There is no tracker here: the measured paths are the MuJoCo foot of a walk on the
-program's own pulse table (codegen.tracksynth), put into a tracker frame with a
+program's own pulse table (codegen.analysis.tracksynth), put into a tracker frame with a
 known rotation (possibly mirrored), translation, time offset, clock drift, noise
 and dropouts.  The recovery tests compare the fit on the tracker data with the
 fit on the same samples in the leg frame without noise: what differs is the
@@ -25,14 +25,14 @@ from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
 import cli
-from codegen import track as tk
-from codegen import tracksynth as ts
+from codegen.analysis import track as tk
+from codegen.analysis import tracksynth as ts
 from codegen.errors import InputError, ParameterError
 from codegen.fileio import atomic_write_many
-from codegen.gait import default_duty, get_gait
-from codegen.render import generate
-from codegen.robot import default_robot
-from codegen.trajectory import TrajectoryParams
+from codegen.motion.gait import default_duty, get_gait
+from codegen.program.render import generate
+from codegen.model.robot import default_robot
+from codegen.motion.trajectory import TrajectoryParams
 
 CYCLES = 4
 SETTLE_S = 0.5

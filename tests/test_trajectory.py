@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from codegen.errors import ParameterError
-from codegen.trajectory import (
+from codegen.motion.trajectory import (
     H1_PAPER, BionicQuintic, Knot, PiecewiseQuintic, TrajectoryParams, make, quintic_coefficients, sample_times,
 )
 
@@ -178,14 +178,14 @@ def test_sample_times_follow_the_cli_contract():
 @pytest.mark.parametrize("dt", [1e-300, 1e-7])
 def test_sample_times_refuse_more_than_the_sample_cap(dt):
     """A tiny dt used to crash numpy (1e-300) or eat gigabytes (1e-7); now it is a named refusal."""
-    from codegen.trajectory import MAX_SAMPLES
+    from codegen.motion.trajectory import MAX_SAMPLES
 
     with pytest.raises(ParameterError, match=rf"dt={dt!r} s gives .* samples .* at most {MAX_SAMPLES}"):
         sample_times(1.0, dt, 1.0)
 
 
 def test_sample_times_at_the_cap_are_allowed():
-    from codegen.trajectory import MAX_SAMPLES
+    from codegen.motion.trajectory import MAX_SAMPLES
 
     assert sample_times(1.0, 1.0 / MAX_SAMPLES, 1.0).size == MAX_SAMPLES
 

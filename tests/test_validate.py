@@ -12,10 +12,10 @@ from hypothesis import strategies as st
 
 from _validate_synth import bang_bang, make_trace, synth_trace, table_run
 from codegen.errors import ParameterError
-from codegen.gait import get_gait
-from codegen.pulses import PulseTable, build_pulse_table
-from codegen.robot import robot_from_dict
-from codegen.trajectory import TrajectoryParams, make
+from codegen.motion.gait import get_gait
+from codegen.program.pulses import PulseTable, build_pulse_table
+from codegen.model.robot import robot_from_dict
+from codegen.motion.trajectory import TrajectoryParams, make
 from hil.validate import CHECK_NAMES, Plan, Tolerances, locate_table, validate
 
 TROT = get_gait("trot")

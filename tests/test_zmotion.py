@@ -398,7 +398,7 @@ def test_the_matcher_compares_the_axes_a_sample_holds_but_requires_every_driven_
 
 
 def test_the_simulator_answers_star_max_and_it_parses_leniently(fake_lib, monkeypatch):
-    from codegen.controller_model import ControllerModel
+    from codegen.model.controller_model import ControllerModel
     from hil.zmotion.session import load
 
     with support.serve("max_table=4096") as door:
@@ -447,7 +447,7 @@ def test_modbus_registers_through_the_library_round_trip_and_show_dpos(fake_lib,
 
 
 def test_one_banner_parser_reads_a_console_line_or_checks_an_exact_one():
-    from codegen.banner import Banner, banner_line, match_banner
+    from codegen.program.banner import Banner, banner_line, match_banner
 
     sha = "ab" * 32
     line = banner_line(sha, 3, 8, 0, 9000)

@@ -190,7 +190,7 @@ def off_by_one(trot: Path, index: int) -> str:
     (the table's own value, read here from the bundle; TABLE starts at 0 in the trot)."""
     import numpy as np
 
-    from codegen.bundle import load_bundle
+    from codegen.program.bundle import load_bundle
 
     pos = load_bundle(trot, require_table=True).table.positions
     v = float(np.float32(pos.ravel()[index]))
@@ -444,7 +444,7 @@ def test_an_open_that_never_returns_is_given_up_at_the_open_bound(lib, trot, mon
 @pytest.mark.parametrize("text", ["MAX_AXIS 32 MAX_TABLE 320000", "max_axis: 32 (axes)\r\nmax_table:320000",
                                   "Max_Axis=32,Max_Table=320000", "junk\r\nmax_axis\t32\r\n\x00max_table = 320000\r\n"])
 def test_max_replies_in_any_layout_give_the_same_limits(text):
-    from codegen.controller_model import ControllerModel
+    from codegen.model.controller_model import ControllerModel
     from hil.zmotion.upload import normalise_max
 
     m = ControllerModel.from_max_text(normalise_max(text))

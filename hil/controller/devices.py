@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections import deque
 from typing import TYPE_CHECKING, Any, Callable
 
-from codegen.modbus_map import float_registers, registers_float
+from codegen.program.modbus_map import float_registers, registers_float
 from hil.zbasic import names as N
 from hil.zbasic.runtime_math import BasicRuntimeError, format_number
 from hil.zbasic.runtime_text import text_bytes as _text_bytes  # an array's text, a bytes literal

@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import serial
 
-from codegen.banner import BANNER_PREFIX, REFUSED_PREFIX
+from codegen.program.banner import BANNER_PREFIX, REFUSED_PREFIX
 
 from . import __name__ as _pkg  # noqa: F401  (registers zmcsim://)
 from .errors import (ControllerRefusedError, ControllerResetError, LinkError, NoReplyError,
@@ -598,11 +598,11 @@ def _flag_reg(manifest: dict[str, Any] | None) -> int | None:
 
 
 def manifest_beside(program: str | os.PathLike[str]) -> dict[str, Any] | None:
-    """The manifest of ``program``'s bundle (hash-checked by :func:`codegen.bundle.load_bundle`),
+    """The manifest of ``program``'s bundle (hash-checked by :func:`codegen.program.bundle.load_bundle`),
     or None when there is none (or the program is standard input)."""
     if str(program) == "-":
         return None
-    from codegen.bundle import load_bundle
+    from codegen.program.bundle import load_bundle
 
     return load_bundle(program, require_table=False).manifest
 

@@ -2,7 +2,7 @@
 registers for the resident ``player`` program, read it back, and only then set the start flag.
 
 All Modbus framing, CRC and request/response handling is pymodbus's (``ModbusSerialClient``,
-RTU framer); the register layout is :class:`codegen.modbus_map.ModbusMap`, the one map the
+RTU framer); the register layout is :class:`codegen.program.modbus_map.ModbusMap`, the one map the
 player template reads too. The serial ports of a ZMC432 are Modbus RTU slaves with station
 address 1 by default (seen); the baud rate default is **assumed** 38400 8N1.
 """
@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from codegen.modbus_map import DEFAULT_MAP, ModbusMap
+from codegen.program.modbus_map import DEFAULT_MAP, ModbusMap
 
 from . import __name__ as _pkg  # noqa: F401  (registers zmcsim://)
 from .client import open_port
@@ -57,9 +57,9 @@ def first_line(exc: BaseException) -> str:
 
 
 def load_pulses(path: str | Path):
-    """Read ``NAME.pulses.csv`` as a :class:`codegen.pulses.PulseTable` (one-line errors)."""
+    """Read ``NAME.pulses.csv`` as a :class:`codegen.program.pulses.PulseTable` (one-line errors)."""
     from codegen.errors import ZmcGaitError
-    from codegen.pulses import PulseTable
+    from codegen.program.pulses import PulseTable
 
     from codegen.fileio import MAX_TABLE_BYTES, read_text  # (H-E: regular file, size cap)
 

@@ -39,7 +39,7 @@ from pymodbus.constants import ExcCodes
 from pymodbus.framer import FramerRTU, FramerSocket
 from pymodbus.pdu import DecodePDU, ExceptionResponse, ModbusPDU
 
-from codegen.modbus_map import float_registers, registers_float  # noqa: F401 - registers_float: also this module's API
+from codegen.program.modbus_map import float_registers, registers_float  # noqa: F401 - registers_float: also this module's API
 
 #: Function codes the slave answers: coils (1, 2, 5, 15) and registers (3, 4, 6, 16, 22, 23).
 SUPPORTED_FC = (1, 2, 3, 4, 5, 6, 15, 16, 22, 23)

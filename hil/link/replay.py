@@ -79,7 +79,7 @@ class SerialReport:
 
 def _manifest_for(path: Path, pulses_path: Path) -> Path | None:
     """``NAME.manifest.json`` beside the program, else beside the pulse table, if it exists."""
-    from codegen.bundle import Bundle  # the one naming rule
+    from codegen.program.bundle import Bundle  # the one naming rule
 
     for m in (Bundle.paths(path).manifest, Bundle.manifest_beside_table(pulses_path)):
         if m is not None and m.exists():
@@ -90,7 +90,7 @@ def _manifest_for(path: Path, pulses_path: Path) -> Path | None:
 def _read_manifest(mpath: Path | None) -> dict[str, Any] | None:
     if mpath is None:
         return None
-    from codegen.bundle import load_manifest  # regular file, size cap, nesting <= 32, numbers checked
+    from codegen.program.bundle import load_manifest  # regular file, size cap, nesting <= 32, numbers checked
 
     return load_manifest(mpath)
 
@@ -229,7 +229,7 @@ def _read_program(path: Path) -> tuple[bytes, str]:
 
 def _table_and_manifest(path: Path, pulses: str | Path | None) -> tuple[Any, dict[str, Any] | None]:
     """The pulse table (given, or NAME.pulses.csv beside the program) and its manifest, or Nones."""
-    from codegen.bundle import Bundle
+    from codegen.program.bundle import Bundle
 
     pulses_path = Path(pulses) if pulses else Bundle.paths(path).pulses_csv
     if pulses is None and not pulses_path.exists():
@@ -245,8 +245,8 @@ def _robot_for(robot: Any, manifest: dict[str, Any] | None) -> Any:
     if robot is not None:
         return robot
     from codegen.errors import ParameterError
-    from codegen.robot import default_robot
-    from codegen.robotfile import robot_from_manifest
+    from codegen.model.robot import default_robot
+    from codegen.model.robotfile import robot_from_manifest
 
     try:
         return robot_from_manifest(manifest["robot"]) if manifest and "robot" in manifest else default_robot()

@@ -95,7 +95,7 @@ class LinkServer:
                  filename: str = "<upload>", idle_gap: float = 0.05,
                  max_step: float = 0.25) -> None:
         if controller is None:  # the built-in robot's controller (its axes, bus, servo period)
-            from codegen.robot import default_robot
+            from codegen.model.robot import default_robot
             from hil.controller import controller_for
             controller = controller_for(default_robot())
         self.c = controller
@@ -798,10 +798,10 @@ class InProcessSim(_Endpoint):
 
 def default_player() -> str:
     """The resident Modbus ``player`` program for the default robot (rendered by codegen)."""
-    from codegen.gait import get_gait
-    from codegen.render import generate
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams
+    from codegen.motion.gait import get_gait
+    from codegen.program.render import generate
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     return generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),

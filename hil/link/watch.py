@@ -35,7 +35,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from codegen.banner import BANNER_PREFIX
+from codegen.program.banner import BANNER_PREFIX
 
 from .errors import LinkError
 from .modbus import ModbusSource
@@ -477,8 +477,8 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
 # ----------------------------------------------------------------------------- hil serial
 def _robot_and_seconds(exp: Any, robot: Any, seconds: float | None) -> tuple[Any, float]:
     from codegen.errors import ParameterError
-    from codegen.robot import default_robot
-    from codegen.robotfile import robot_from_manifest
+    from codegen.model.robot import default_robot
+    from codegen.model.robotfile import robot_from_manifest
     from hil.sim import DEFAULT_SECONDS, MARGIN_SECONDS
 
     manifest = exp.manifest

@@ -95,9 +95,9 @@ class LinkSamples:
 
 def link_view(session: LiveSession, program: Any, pulses: Any, robot: Any, source: str) -> LinkSamples:
     """The live view of ``hil serial PROGRAM``: the program's table (if any) gives the axes and feet."""
-    from codegen.bundle import load_bundle
-    from codegen.robot import default_robot
-    from codegen.robotfile import robot_from_manifest
+    from codegen.program.bundle import load_bundle
+    from codegen.model.robot import default_robot
+    from codegen.model.robotfile import robot_from_manifest
 
     bundle = load_bundle(program, pulses_path=pulses, check_program_hash=False)
     if robot is None:

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from codegen.pulses import PulseTable
-from codegen.robot import Robot
+from codegen.program.pulses import PulseTable
+from codegen.model.robot import Robot
 
 from .feed import LiveCheck, LiveFeed, LivePlan
 from .server import LiveServer

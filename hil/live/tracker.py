@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from codegen.errors import ParameterError
-from codegen.kinematics import motors_to_foot
-from codegen.pulses import PulseTable, pulses_to_angles
-from codegen.robot import Leg, Robot
+from codegen.motion.kinematics import motors_to_foot
+from codegen.program.pulses import PulseTable, pulses_to_angles
+from codegen.model.robot import Leg, Robot
 
 from .feed import LiveCheck
 

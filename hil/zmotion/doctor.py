@@ -151,10 +151,10 @@ def _program(program: Path | None) -> tuple[str, bytes]:
         from codegen.fileio import MAX_PROGRAM_BYTES, read_bytes
 
         return str(program), read_bytes(program, "program", MAX_PROGRAM_BYTES)
-    from codegen.gait import get_gait
-    from codegen.render import generate
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams
+    from codegen.motion.gait import get_gait
+    from codegen.program.render import generate
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     g = generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"))

@@ -7,7 +7,7 @@ nothing after it runs:
    and load its bundle (pulse table and manifest; the manifest gives the expected banner, the
    start flag register and what the program needs from its controller);
 2. **limits**: open the controller (``ZMC_OpenCom``/``ZMC_OpenEth``), read ``?*max`` with
-   ``ZMC_Execute``, parse it with :meth:`codegen.controller_model.ControllerModel.from_max_text`
+   ``ZMC_Execute``, parse it with :meth:`codegen.model.controller_model.ControllerModel.from_max_text`
    and refuse a program that does not fit (a limit the controller does not print is unknown and
    reported, not failed);
 3. **download** to RAM (default) or ROM, exactly as the vendor's ``ZAux_BasDown`` does
@@ -53,7 +53,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from codegen.banner import BANNER_PREFIX, REFUSED_PREFIX, RELEASED_LINE, Banner
+from codegen.program.banner import BANNER_PREFIX, REFUSED_PREFIX, RELEASED_LINE, Banner
 from codegen.errors import InputError, ZmcGaitError
 
 from .binding import STATE_NAMES, ZmotionError
@@ -108,10 +108,10 @@ class Expectation:
 
     path: Path
     text: str
-    table: Any                   #: codegen.pulses.PulseTable
+    table: Any                   #: codegen.program.pulses.PulseTable
     banner: Banner
     flag_reg: int
-    requirements: Any | None     #: codegen.controller_model.ProgramRequirements, or None
+    requirements: Any | None     #: codegen.model.controller_model.ProgramRequirements, or None
     manifest: dict[str, Any]
     data: bytes = b""            #: the program file's bytes (what is downloaded)
 
@@ -175,7 +175,7 @@ def _read_program(path: Path) -> tuple[str, bytes]:
 
 def _load_bundle(path: Path) -> tuple[Any, dict[str, Any]]:
     """(PulseTable, manifest) beside the program (contract C5); one-line errors as StepFailed(1)."""
-    from codegen.bundle import load_bundle
+    from codegen.program.bundle import load_bundle
 
     try:
         b = load_bundle(path, require_table=True)
@@ -218,7 +218,7 @@ def expectation(path: Path) -> Expectation:
                             "regenerate, or keep the three files together")
     req = None
     if isinstance(manifest.get("requirements"), dict):
-        from codegen.controller_model import ProgramRequirements
+        from codegen.model.controller_model import ProgramRequirements
 
         try:
             req = ProgramRequirements.from_dict(manifest["requirements"])
@@ -499,8 +499,8 @@ def upload_zmotion(program: str | Path, target: Target, *, lib: ZmotionLibrary, 
 
 def _check_limits(conn: Connection, exp: Expectation) -> tuple[Any, list[str]]:
     """Step 2 after the open: ``?*max``, and the program must fit it. Returns (the
-    :class:`~codegen.controller_model.ControllerModel`, the limits it did not report)."""
-    from codegen.controller_model import ControllerModel
+    :class:`~codegen.model.controller_model.ControllerModel`, the limits it did not report)."""
+    from codegen.model.controller_model import ControllerModel
 
     try:
         max_text = conn.execute("?*max")
@@ -562,7 +562,7 @@ def _program_axes(exp: Expectation) -> list[int]:
 
 
 def _limit_items(limits: Any) -> list[tuple[str, Any]]:
-    from codegen.controller_model import MAX_NAMES
+    from codegen.model.controller_model import MAX_NAMES
 
     return [(name, getattr(limits, attr, None)) for name, attr in MAX_NAMES.items()]
 

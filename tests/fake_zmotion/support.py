@@ -49,7 +49,7 @@ def build_fake(dest: Path) -> Path | None:
 def serve(faults: str | None = None, *, robot=None, missing_drives=(), ms_per_call: float = 1.0,
           server=None) -> Iterator["object"]:
     """A running door in front of a fresh simulated controller for ``robot`` (default robot)."""
-    from codegen.robot import default_robot
+    from codegen.model.robot import default_robot
     from hil.controller import controller_for
     from hil.link.server import LinkServer
     from hil.link.zmotion_door import DoorFaults, ZmotionDoor
@@ -68,10 +68,10 @@ def serve(faults: str | None = None, *, robot=None, missing_drives=(), ms_per_ca
 
 def c1_program(dest: Path, name: str = "trot", cycles: int = 1, template: str = "trot", dt: float = 0.01) -> Path:
     """Write NAME.bas/.pulses.csv/.manifest.json following contract C1; returns the .bas path."""
-    from codegen.gait import get_gait
-    from codegen.render import generate
-    from codegen.robot import default_robot
-    from codegen.trajectory import TrajectoryParams
+    from codegen.motion.gait import get_gait
+    from codegen.program.render import generate
+    from codegen.model.robot import default_robot
+    from codegen.motion.trajectory import TrajectoryParams
 
     robot = default_robot()
     g = generate(robot, "quintic", TrajectoryParams(h1=robot.leg.h1), get_gait("trot"),

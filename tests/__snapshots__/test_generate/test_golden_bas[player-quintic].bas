@@ -3,7 +3,7 @@
 ' generated file - change the inputs and run zmc-gait generate again
 ' template: player.bas.j2
 ' load once with ZDevelop; a host then writes a pulse table into the Modbus
-' registers and starts it (register map below, codegen.modbus_map.ModbusMap)
+' registers and starts it (register map below, codegen.program.modbus_map.ModbusMap)
 ' table generated alongside for the host to send:
 '   trajectory: quintic (bionic quintic)
 '     step = 50.0 mm

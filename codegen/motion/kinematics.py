@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import UnreachableError
-from .robot import Leg, LegGeometry, Linkage, Robot
+from codegen.errors import UnreachableError
+from codegen.model.robot import Leg, LegGeometry, Linkage, Robot
 
 TWO_PI_3 = 2.0 * math.pi / 3.0
 PI_3 = math.pi / 3.0

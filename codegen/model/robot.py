@@ -15,9 +15,9 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .checks import check_robot_number, show_value
-from .errors import InputError, RobotFileError
-from .fileio import MAX_ROBOT_FILE_BYTES, read_text
+from codegen.checks import check_robot_number, show_value
+from codegen.errors import InputError, RobotFileError
+from codegen.fileio import MAX_ROBOT_FILE_BYTES, read_text
 
 LEG_NAMES: tuple[str, ...] = ("LF", "RF", "LH", "RH")
 JOINTS: tuple[str, ...] = ("hip", "knee")
@@ -149,7 +149,7 @@ class Controller:
     """ZMC432 settings used by generated programs (mostly assumed, zmc432.md).
 
     ``model`` .. ``bus_nodes`` describe the controller itself (what ``?*max`` reports,
-    :class:`codegen.controller_model.ControllerModel`); ``generate`` refuses a program
+    :class:`codegen.model.controller_model.ControllerModel`); ``generate`` refuses a program
     that does not fit them.  ``bus_nodes = -1`` means "one node per EtherCAT motor"
     (highest ``bus_node`` + 1).
     """
@@ -190,7 +190,7 @@ class Physics:
     kv: float = 50.0  #: damping, N·m·s/rad
     torque_limit_nm: float = 120.0
     friction: float = 0.8
-    #: chosen by the convergence study (codegen.physics.CONVERGED_TIMESTEP_S: a quarter of it changes the figures < 5 %)
+    #: chosen by the convergence study (codegen.analysis.physics.CONVERGED_TIMESTEP_S: a quarter of it changes the figures < 5 %)
     timestep_s: float = 0.0000625
     link_radius_mm: float = 20.0  #: radius of the thigh and shank capsules (inertia only)
     armature_kgm2: float = 0.01  #: reflected rotor inertia of each joint drive, kg·m²

@@ -21,11 +21,11 @@ from typing import Callable
 
 import numpy as np
 
-from .checks import INT64_MAX
-from .errors import ParameterError, UnreachableError, ViolationError
-from .gait import Gait, gait_track
-from .robot import Motor, Robot
-from .trajectory import Trajectory, TrajectoryParams
+from codegen.checks import INT64_MAX
+from codegen.errors import ParameterError, UnreachableError, ViolationError
+from codegen.motion.gait import Gait, gait_track
+from codegen.model.robot import Motor, Robot
+from codegen.motion.trajectory import Trajectory, TrajectoryParams
 
 #: Largest magnitude (exclusive) a 32-bit float TABLE entry holds exactly: 2**24 pulses.
 FLOAT_EXACT_LIMIT = 2**24

@@ -41,9 +41,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .checks import show_value
-from .errors import ParameterError
-from .fileio import output_target
+from codegen.checks import show_value
+from codegen.errors import ParameterError
+from codegen.fileio import output_target
 
 #: Longest wait for a journal's append lock, s (an append holds it for a few ms).
 LOCK_TIMEOUT_S = 30.0

@@ -6,9 +6,9 @@ import json
 from dataclasses import fields
 from typing import Any
 
-from .errors import ParameterError, RobotFileError
-from .robot import JOINTS, Robot, robot_from_dict
-from .templating import fmt_number, render
+from codegen.errors import ParameterError, RobotFileError
+from codegen.model.robot import JOINTS, Robot, robot_from_dict
+from codegen.templating import fmt_number, render
 
 #: One-line explanations written beside each setting (units included).
 COMMENTS: dict[str, str] = {

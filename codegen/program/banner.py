@@ -1,8 +1,8 @@
 """The start banner (contract C1): the one line a generated program prints after its set-up and
-before it waits for its start flag. :func:`banner_line` writes it (``codegen.render``); the hosts
+before it waits for its start flag. :func:`banner_line` writes it (``codegen.program.render``); the hosts
 that read it back (``hil sim``, ``hil upload``/``hil serial --via zmotion``) parse it here.
 
-Kept apart from :mod:`codegen.render` so that the host side reads the banner without importing
+Kept apart from :mod:`codegen.program.render` so that the host side reads the banner without importing
 the generator.
 """
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 import numpy as np
 
-from .gait import GaitTrack
-from .trajectory import Samples
+from codegen.motion.gait import GaitTrack
+from codegen.motion.trajectory import Samples
 
 SAMPLE_COLUMNS = ("t", "x", "y", "vx", "vy", "ax", "ay")
 ANGLE_COLUMNS = ("t", "leg", "theta1", "theta2", "motor_hip", "motor_knee")

@@ -19,7 +19,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .errors import ParameterError
+from codegen.errors import ParameterError
 
 #: Hip height above the foot at rest for the paper's robot, mm (math.md §1).
 H1_PAPER = 200.0 * math.sqrt(3.0)

@@ -20,19 +20,16 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .banner import REFUSED_PREFIX, RELEASED_LINE, banner_line
-from .controller_model import AxisUse, ControllerModel, ProgramRequirements
-from .errors import ParameterError, UnreachableError
-from .gait import Gait, PlacedTrajectory, place
-from .modbus_map import DEFAULT_MAP, ModbusMap
-from .pulses import (
-    VIOLATION_KINDS, PulseTable, Violation, axis_peaks, build_pulse_table, check_table, raise_on_violations,
-    rest_pulses, with_lift_hint,
-)
-from .robot import LEG_NAMES, PULSE_ATYPES, Motor, Robot
-from .templating import fmt_number, render
-from .trajectory import Trajectory, TrajectoryParams, make
+from codegen import __version__
+from codegen.program.banner import REFUSED_PREFIX, RELEASED_LINE, banner_line
+from codegen.model.controller_model import AxisUse, ControllerModel, ProgramRequirements
+from codegen.errors import ParameterError, UnreachableError
+from codegen.motion.gait import Gait, PlacedTrajectory, place
+from codegen.program.modbus_map import DEFAULT_MAP, ModbusMap
+from codegen.program.pulses import VIOLATION_KINDS, PulseTable, Violation, axis_peaks, build_pulse_table, check_table, raise_on_violations, rest_pulses, with_lift_hint
+from codegen.model.robot import LEG_NAMES, PULSE_ATYPES, Motor, Robot
+from codegen.templating import fmt_number, render
+from codegen.motion.trajectory import Trajectory, TrajectoryParams, make
 
 #: Template name (CLI ``--template``) to file under ``templates/``.
 TEMPLATES: dict[str, str] = {
@@ -91,8 +88,8 @@ class GeneratedProgram:
             raise_on_violations(list(self.violations))
 
     def files(self, output: str | Path) -> dict[Path, str]:
-        """The three output files for ``-o out/NAME.bas`` (the naming rule is :meth:`codegen.bundle.Bundle.paths`)."""
-        from .bundle import Bundle
+        """The three output files for ``-o out/NAME.bas`` (the naming rule is :meth:`codegen.program.bundle.Bundle.paths`)."""
+        from codegen.program.bundle import Bundle
 
         p = Bundle.paths(output)
         return {p.bas: self.bas, p.pulses_csv: self.csv, p.manifest: self.manifest_json}
@@ -254,7 +251,7 @@ def _check_generate_args(template: str, cycles: int, leg: str) -> None:
 
 def _trajectory_for(robot: Robot, kind: str, params: TrajectoryParams, template: str) -> Trajectory:
     """The path the feet play: the single-leg experiment plays the paper's path from the rest foot;
-    a gait is placed on the robot (:func:`codegen.gait.place`)."""
+    a gait is placed on the robot (:func:`codegen.motion.gait.place`)."""
     return PlacedTrajectory(make(kind, params), 0.0) if template == "single-leg" else place(robot, make(kind, params))
 
 
@@ -269,7 +266,7 @@ def _played_table(robot: Robot, trajectory: Trajectory, play_gait: Gait, dt: flo
 
 
 def _placement_line(robot: Robot, trajectory: PlacedTrajectory) -> str:
-    """The header's stance-placement line (balance by design, :func:`codegen.gait.stance_shift_mm`)."""
+    """The header's stance-placement line (balance by design, :func:`codegen.motion.gait.stance_shift_mm`)."""
     p = trajectory.params
     if trajectory.shift_mm == 0.0 and robot.gait.stance_centre_mm + robot.body.com_x_mm != p.step / 2:
         return "stance placement: none (the single-leg experiment plays the paper's path from the rest foot)"
@@ -408,7 +405,7 @@ def generate(
     (the default) a broken limit raises :class:`~codegen.errors.ViolationError`
     unless ``allow_violations``; ``strict=False`` returns the program with its
     violations (``--dry-run`` shows them, then calls :meth:`GeneratedProgram.check_allowed`).
-    The feet play the trajectory placed on the robot (:func:`codegen.gait.place`).
+    The feet play the trajectory placed on the robot (:func:`codegen.motion.gait.place`).
     """
     _check_generate_args(template, cycles, leg)
     trajectory = _trajectory_for(robot, kind, params, template)

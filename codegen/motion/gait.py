@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
-from .kinematics import LegSolution, solve_leg
-from .robot import LEG_NAMES, Robot
-from .trajectory import Samples, Trajectory, TrajectoryParams
+from codegen.errors import ParameterError
+from codegen.motion.kinematics import LegSolution, solve_leg
+from codegen.model.robot import LEG_NAMES, Robot
+from codegen.motion.trajectory import Samples, Trajectory, TrajectoryParams
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from codegen.errors import ParameterError
 
 
 def float_registers(value: float) -> tuple[int, int]:

@@ -9,10 +9,10 @@ against the foot path that the program's pulse table really produces:
    or read from it (``x [mm]``, ``X (m)``, ``x_mm``; default mm), rows with a
    missing value (the tracker lost the target) are skipped and counted.
 2. **Plan** (:func:`load_plan`): ``NAME.pulses.csv`` + ``NAME.manifest.json``
-   beside ``NAME.bas`` (read by :func:`codegen.bundle.load_bundle`); the leg's two pulse columns, linearly interpolated as
-   ``MOVE_PTABS`` plays them, decoded (:func:`codegen.pulses.crank_angles`, the
+   beside ``NAME.bas`` (read by :func:`codegen.program.bundle.load_bundle`); the leg's two pulse columns, linearly interpolated as
+   ``MOVE_PTABS`` plays them, decoded (:func:`codegen.program.pulses.crank_angles`, the
    validator's decoding) and sent through the inverse linkage and FK
-   (:func:`codegen.kinematics.motors_to_foot`).  The plan frame is the
+   (:func:`codegen.motion.kinematics.motors_to_foot`).  The plan frame is the
    trajectory frame of the leg: x forward from the rest foot, y up from the hip
    (the ground is at ``y = -h1``), z lateral (the plan lies in ``z = 0``).
    Before the gait and after its last cycle the plan holds the table's first row.
@@ -59,14 +59,14 @@ from typing import Any
 
 import numpy as np
 
-from .checks import show_value
-from .errors import ParameterError
-from .fileio import read_bytes
-from .kinematics import motors_to_foot
-from .pulses import PulseTable, crank_angles
-from .robot import LEG_NAMES, Robot
-from .robotfile import robot_from_manifest
-from .trajectory import TrajectoryParams
+from codegen.checks import show_value
+from codegen.errors import ParameterError
+from codegen.fileio import read_bytes
+from codegen.motion.kinematics import motors_to_foot
+from codegen.program.pulses import PulseTable, crank_angles
+from codegen.model.robot import LEG_NAMES, Robot
+from codegen.model.robotfile import robot_from_manifest
+from codegen.motion.trajectory import TrajectoryParams
 
 #: Largest measured file read, bytes.
 MAX_BYTES = 64 * 1024 * 1024
@@ -429,8 +429,8 @@ def _manifest_plan(manifest: dict[str, Any], source: str) -> tuple[str, Trajecto
 
 
 def _load_bundle(program: Path) -> tuple[PulseTable, dict[str, Any], Robot]:
-    """The program's table, manifest and the robot the manifest recorded, through :mod:`codegen.bundle`."""
-    from .bundle import load_bundle
+    """The program's table, manifest and the robot the manifest recorded, through :mod:`codegen.program.bundle`."""
+    from codegen.program.bundle import load_bundle
 
     loaded = load_bundle(program, require_table=True)
     manifest = loaded.manifest
@@ -1132,7 +1132,7 @@ def format_report(result: TrackResult) -> str:
 def track_figure(result: TrackResult) -> Any:
     """Planned and measured foot path, x and height against time, and the deviation (the paper's tracking
     figure).  A :class:`matplotlib.figure.Figure` (Agg, no pyplot)."""
-    from . import plots  # noqa: F401  (selects Agg)
+    from codegen.analysis import plots  # noqa: F401  (selects Agg)
     from matplotlib.figure import Figure
 
     plan = result.plan
@@ -1184,8 +1184,8 @@ def track_figure(result: TrackResult) -> Any:
 
 def save_track_figure(result: TrackResult, path: str | Path) -> None:
     """Render :func:`track_figure` and write it atomically (``.png`` or ``.svg`` by suffix)."""
-    from . import plots
-    from .fileio import atomic_write
+    from codegen.analysis import plots
+    from codegen.fileio import atomic_write
 
     fmt = plots.format_for(path)
     atomic_write(Path(path), plots.figure_bytes(track_figure(result), fmt))

@@ -3,18 +3,18 @@
 A study searches the trajectory's free parameters (:data:`DEFAULT_BOUNDS`, narrowed
 or fixed with ``NAME=LO:HI``) for the lowest objectives (:data:`OBJECTIVES`) measured
 by a physics walk of the generated pulse table, on one or more terrains
-(:mod:`codegen.terrain`; worst case or mean).
+(:mod:`codegen.analysis.terrain`; worst case or mean).
 
 Every candidate is first put through the generator's own checks -- reach (the inverse
 kinematics and linkage), soft limits, pulse rate, acceleration and closure
-(:func:`codegen.pulses.check_table`, as ``generate`` runs it) and the TABLE size of the
+(:func:`codegen.program.pulses.check_table`, as ``generate`` runs it) and the TABLE size of the
 controller (``controller.table_start + rows·axes <= controller.table_size``).  A
 candidate that fails is *infeasible*: it is recorded (state PRUNED, user attribute
 ``feasible = False`` and the reason) and never simulated.  A walk that falls is
 feasible but violates the constraint ``fell = 0`` (Optuna's ``constraints_func``),
 unless ``fell`` is itself an objective.
 
-The study lives in an Optuna storage (:mod:`codegen.study_store`: opening, locking,
+The study lives in an Optuna storage (:mod:`codegen.analysis.study_store`: opening, locking,
 recovery, ownership): by default a journal file (``journal:PATH``; one run at a time, with
 ``--workers N`` local processes), or ``sqlite:///PATH``, or an RDB URL (``postgresql://...``)
 that workers on many machines share -- Optuna's own distributed mode.  Running the same study again continues it: ``trials`` is the number of finished
@@ -40,16 +40,16 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .controller_model import ControllerModel, ProgramRequirements
-from .checks import OPTION_BOUNDS, check_number
-from .errors import ParameterError
-from .fileio import MAX_TEXT_BYTES, read_text
-from .gait import Gait, get_gait
-from .pulses import build_pulse_table, check_table
-from .robot import Robot
-from .study_store import ParentWatch, Store, claim_study, die_with_parent, open_store, run_lock, start_lock
-from .terrain import Terrain, parse_terrain
-from .trajectory import TrajectoryParams, make
+from codegen.model.controller_model import ControllerModel, ProgramRequirements
+from codegen.checks import OPTION_BOUNDS, check_number
+from codegen.errors import ParameterError
+from codegen.fileio import MAX_TEXT_BYTES, read_text
+from codegen.motion.gait import Gait, get_gait
+from codegen.program.pulses import build_pulse_table, check_table
+from codegen.model.robot import Robot
+from codegen.analysis.study_store import ParentWatch, Store, claim_study, die_with_parent, open_store, run_lock, start_lock
+from codegen.analysis.terrain import Terrain, parse_terrain
+from codegen.motion.trajectory import TrajectoryParams, make
 
 #: The objectives: name -> (PhysicsResult field or None, description).  All are minimised.
 OBJECTIVES: dict[str, tuple[str, str]] = {
@@ -74,7 +74,7 @@ def gate_violation(result: Any) -> float:
     The larger of the worst leg's mid-swing load above the allowed fraction and its
     clearance shortfall as a fraction of the lift; 1 when the walk fell or has no complete swing.
     """
-    from . import physics as phys
+    from codegen.analysis import physics as phys
 
     if result.valid:
         return 0.0
@@ -158,7 +158,7 @@ class StudyConfig:
 
     def base_params(self, robot: Robot) -> TrajectoryParams:
         """The starting point: the paper's parameters (the robot's duty for the gait), with :attr:`base` over them."""
-        from .gait import default_duty
+        from codegen.motion.gait import default_duty
 
         values = {"duty": default_duty(robot, get_gait(self.gait)), **dict(self.base)}
         return TrajectoryParams(h1=robot.leg.h1, **values)
@@ -237,7 +237,7 @@ class Feasibility:
 
 def check_candidate(robot: Robot, kind: str, params: TrajectoryParams, gait: Gait, dt: float = 0.01) -> Feasibility:
     """The generator's checks, without simulating: reach, limits, rate, acceleration, closure, TABLE size."""
-    from .errors import UnreachableError, ZmcGaitError
+    from codegen.errors import UnreachableError, ZmcGaitError
 
     try:
         table = build_pulse_table(robot, make(kind, params), gait, dt)
@@ -281,7 +281,7 @@ def simulate_candidate(robot: Robot, config: StudyConfig, kind: str, params: Tra
                        threads: int = 1) -> tuple[list[dict[str, float]], list[str]]:
     """Walk ``params`` once per terrain of ``config``: the measures per terrain, and why a walk does
     not walk as planned (``TERRAIN: reason``; empty when every walk does)."""
-    from . import physics as phys
+    from codegen.analysis import physics as phys
 
     gait = get_gait(config.gait)
     plan = phys.plan_walk(robot, kind, params, gait, config.seconds, dt=config.dt)
@@ -382,8 +382,8 @@ def _optimize_mirrored(robot: Robot, config: StudyConfig, study: Any, n_trials: 
 
 
 def open_study(config: StudyConfig, storage: str | Store, name: str | None, worker: int = 0) -> Any:
-    """Create or load the study in ``storage`` (a URL, see :mod:`codegen.study_store`, or an opened
-    :class:`~codegen.study_store.Store`); a loaded study must be zmc-gait's, with the same settings."""
+    """Create or load the study in ``storage`` (a URL, see :mod:`codegen.analysis.study_store`, or an opened
+    :class:`~codegen.analysis.study_store.Store`); a loaded study must be zmc-gait's, with the same settings."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -501,7 +501,7 @@ def run_study(
 
     ``workers > 1`` starts that many local processes on the same storage (the storage
     must be a journal file or an RDB; the calling process only watches progress; the workers die
-    with it). One run at a time per journal (:func:`codegen.study_store.run_lock`). ``notes(line)``
+    with it). One run at a time per journal (:func:`codegen.analysis.study_store.run_lock`). ``notes(line)``
     gets what opening the store repaired (a torn last record dropped, a stale lock removed).
     """
     import optuna
@@ -559,7 +559,7 @@ def _open_for_run(storage: str | Store, trials: int, workers: int, notes: Callab
 def _run_workers(robot: Robot, config: StudyConfig, url: str, name: str, remaining: int, trials: int,
                  workers: int, done: Callable[[], int], report: Callable[[], None]) -> None:
     """Start ``workers`` local processes sharing ``remaining`` trials; watch them until they end.
-    Each dies with this process (:func:`codegen.study_store.die_with_parent`)."""
+    Each dies with this process (:func:`codegen.analysis.study_store.die_with_parent`)."""
     ctx = multiprocessing.get_context("spawn")
     share = [remaining // workers + (1 if i < remaining % workers else 0) for i in range(workers)]
     procs = [ctx.Process(target=_worker, args=(robot, config, url, name, n, trials, i + 1, os.getpid()), daemon=True)
@@ -781,8 +781,8 @@ def apply_params_file(path: Path | None, kw: dict[str, Any], explicit: set[str])
 
 def plot_study(study: Any, config: StudyConfig, robot: Robot, path: Path) -> None:
     """The Pareto front (first two objectives) or the convergence (one), baselines marked; written atomically."""
-    from . import plots
-    from .fileio import atomic_write
+    from codegen.analysis import plots
+    from codegen.fileio import atomic_write
     from matplotlib.figure import Figure
 
     fmt = plots.format_for(path)

@@ -58,13 +58,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterator
 
-from .checks import MAX_CYCLES, Bounds, check_number
-from .errors import ParameterError
-from .fileio import (MAX_MANIFEST_BYTES, MAX_PROGRAM_BYTES, MAX_TABLE_BYTES, decode_text, file_mode,
-                     output_target, read_bytes)
+from codegen.checks import MAX_CYCLES, Bounds, check_number
+from codegen.errors import ParameterError
+from codegen.fileio import MAX_MANIFEST_BYTES, MAX_PROGRAM_BYTES, MAX_TABLE_BYTES, decode_text, file_mode, output_target, read_bytes
 
 if TYPE_CHECKING:
-    from .pulses import PulseTable
+    from codegen.program.pulses import PulseTable
 
 __all__ = ["Bundle", "BundleError", "BundlePaths", "LoadedBundle", "MAX_CYCLES", "MAX_JSON_DEPTH",
            "check_manifest", "load_bundle", "load_manifest", "parse_table", "recover", "write_bundle"]
@@ -457,7 +456,7 @@ def check_manifest(m: dict[str, Any], where: str = "") -> None:
 
 def parse_table(text: str, servo_period: float, path: str | os.PathLike[str] = "<table>") -> PulseTable:
     """A ``.pulses.csv`` text as a :class:`PulseTable`; every value must fit int64 (one-line errors)."""
-    from .pulses import PulseTable  # (numpy: imported only when a table is read)
+    from codegen.program.pulses import PulseTable  # (numpy: imported only when a table is read)
 
     try:
         return PulseTable.from_csv(text, servo_period)  # refuses a value beyond int64 itself

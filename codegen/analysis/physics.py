@@ -31,13 +31,13 @@ from typing import Any, Callable
 import mujoco
 import numpy as np
 
-from .errors import ParameterError
-from .gait import Gait, leg_times
-from .kinematics import linkage_inverse
-from .pulses import PulseTable, build_pulse_table, pulses_to_angles
-from .robot import Leg, Motor, Robot
-from .terrain import FLAT, Terrain
-from .trajectory import TrajectoryParams, make
+from codegen.errors import ParameterError
+from codegen.motion.gait import Gait, leg_times
+from codegen.motion.kinematics import linkage_inverse
+from codegen.program.pulses import PulseTable, build_pulse_table, pulses_to_angles
+from codegen.model.robot import Leg, Motor, Robot
+from codegen.analysis.terrain import FLAT, Terrain
+from codegen.motion.trajectory import TrajectoryParams, make
 
 MM = 1e-3  #: metres per millimetre
 
@@ -784,7 +784,7 @@ def save_models(robot: Robot, kinds: list[str], params: TrajectoryParams, gait: 
     import tempfile
     from pathlib import Path
 
-    from .fileio import atomic_write_many
+    from codegen.fileio import atomic_write_many
 
     opts = options or DEFAULT_OPTIONS
     sim = opts.robot(robot)
@@ -829,7 +829,7 @@ def rolling_sweep_mm(robot: Robot, plan: WalkPlan) -> float:
     ``ψ = -s·(theta1 + theta2)`` the shank's angle about world y (a welded sphere rolling
     without sliding moves its centre by ``r·Δψ``).  Body level is assumed.
     """
-    from .kinematics import fk
+    from codegen.motion.kinematics import fk
 
     params, gait = plan.params, plan.gait
     servo = robot.controller.servo_period_s
@@ -931,7 +931,7 @@ def motor_limit_nm(motor: Motor, rpm: np.ndarray) -> np.ndarray:
 
 def _motor_figures(robot: Robot, w: _Walk) -> tuple[MotorFigures, ...]:
     """Crank-side demand of every motor: joint torques and speeds through the linkage (virtual work)."""
-    from .kinematics import crank_jacobian
+    from codegen.motion.kinematics import crank_jacobian
 
     out = []
     col = lambda ix, k: w.sd[:, ix[k]]  # noqa: E731  (a column view: no copy of the whole walk)
@@ -1378,7 +1378,7 @@ def results_json(results: list[PhysicsResult]) -> str:
 def physics_figure(results: list[PhysicsResult]) -> Any:
     """Body displacement against time for every walk with the no-slip and paper lines (the paper's
     Figs. 25-26), and slip per step below it.  A :class:`matplotlib.figure.Figure` (Agg, no pyplot)."""
-    from . import plots  # noqa: F401  (selects the Agg backend before matplotlib.figure is used)
+    from codegen.analysis import plots  # noqa: F401  (selects the Agg backend before matplotlib.figure is used)
     from matplotlib.figure import Figure
 
     colors = {"quintic": "#1f77b4", "cycloid": "#ff7f0e", "cubic": "#2ca02c"}
@@ -1419,8 +1419,8 @@ def save_physics_figure(results: list[PhysicsResult], path: Any) -> None:
     """Render :func:`physics_figure` and write it atomically (``.png`` or ``.svg`` by suffix)."""
     from pathlib import Path
 
-    from . import plots
-    from .fileio import atomic_write
+    from codegen.analysis import plots
+    from codegen.fileio import atomic_write
 
     fmt = plots.format_for(path)
     atomic_write(Path(path), plots.figure_bytes(physics_figure(results), fmt))

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from codegen.errors import ParameterError
 
 MM = 1e-3
 ROUGH_CELL_MM = 20.0  #: grid spacing of the rough heightfield, mm

@@ -7,7 +7,7 @@ assumed) or from a real controller's ``?*max`` reply
 ``None`` = unknown and is not checked).  :class:`ProgramRequirements` is what one
 generated program uses (axes with their ATYPE and bus node, TABLE range, inputs,
 outputs, Modbus registers, tasks, EtherCAT nodes); it is computed by
-``codegen.render.generate`` and stored in the manifest under ``"requirements"``.
+``codegen.program.render.generate`` and stored in the manifest under ``"requirements"``.
 
 ``model.fits(requirements)`` returns the problems, one line each, naming the
 setting and what the controller allows (empty list: it fits).  ``generate``
@@ -21,7 +21,7 @@ import re
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from .robot import BUS_ATYPES, PULSE_ATYPES, Robot
+from codegen.model.robot import BUS_ATYPES, PULSE_ATYPES, Robot
 
 #: ``?*max`` names (lower case) to :class:`ControllerModel` fields.  ``max_motor`` is deliberately not
 #: read as ``local_pulse_axes``: its meaning (local pulse axes, or every axis that can drive a motor,

@@ -20,8 +20,8 @@ from dataclasses import astuple, dataclass, fields
 
 import numpy as np
 
-from .errors import ParameterError
-from .trajectory import KINDS, PiecewiseQuintic, Samples, Trajectory, TrajectoryParams, make
+from codegen.errors import ParameterError
+from codegen.motion.trajectory import KINDS, PiecewiseQuintic, Samples, Trajectory, TrajectoryParams, make
 
 #: Unit of every numeric field of :class:`Metrics`.
 UNITS: dict[str, str] = {

@@ -31,13 +31,13 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .errors import ParameterError  # noqa: E402
-from .fileio import atomic_write  # noqa: E402
-from .gait import Gait, gait_track, get_gait  # noqa: E402
-from .kinematics import solve_leg  # noqa: E402
-from .metrics import one_sided  # noqa: E402
-from .robot import Leg, Robot  # noqa: E402
-from .trajectory import KINDS, Samples, Trajectory, TrajectoryParams, make  # noqa: E402
+from codegen.errors import ParameterError  # noqa: E402
+from codegen.fileio import atomic_write  # noqa: E402
+from codegen.motion.gait import Gait, gait_track, get_gait  # noqa: E402
+from codegen.motion.kinematics import solve_leg  # noqa: E402
+from codegen.analysis.metrics import one_sided  # noqa: E402
+from codegen.model.robot import Leg, Robot  # noqa: E402
+from codegen.motion.trajectory import KINDS, Samples, Trajectory, TrajectoryParams, make  # noqa: E402
 
 #: Figure names accepted by :func:`figure`, :func:`render_figure` and :func:`save_figure`.
 FIGURES: tuple[str, ...] = (

@@ -1,6 +1,6 @@
 """Synthetic tracker recordings from the MuJoCo walk (issue 13's test data; there is no tracker here).
 
-:func:`foot_trace` walks the robot in MuJoCo with :mod:`codegen.physics`'s
+:func:`foot_trace` walks the robot in MuJoCo with :mod:`codegen.analysis.physics`'s
 public functions (the table, the servo commands, the model and ``simulate``)
 and returns one foot's centre relative to its hip, in the body frame, as a
 tracker would see it with the body on a stand (the paper's single-leg set-up):
@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gait import Gait
-from .kinematics import leg_frame_to_foot
-from .robot import Robot
-from .trajectory import TrajectoryParams
+from codegen.motion.gait import Gait
+from codegen.motion.kinematics import leg_frame_to_foot
+from codegen.model.robot import Robot
+from codegen.motion.trajectory import TrajectoryParams
 
 MM = 1e-3
 
@@ -47,7 +47,7 @@ def foot_trace(
     """Walk the robot in MuJoCo on the pulse table of ``kind`` and record ``leg``'s foot in its hip frame."""
     from scipy.spatial.transform import Rotation
 
-    from . import physics
+    from codegen.analysis import physics
 
     plan = physics.plan_walk(robot, kind, params, gait, seconds, settle_s=settle_s, dt=dt)
     model = physics.build_model(robot, friction)

@@ -1,0 +1,1 @@
+"""Where the feet go and the joint and motor angles that take them there."""
