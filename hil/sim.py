@@ -7,7 +7,7 @@ trace to :func:`hil.validate.validate`.
 
 For a ``player`` program (manifest ``inputs.template == "player"``) the Modbus
 registers are preloaded from the pulse table exactly as the host would write
-them through the register map (:mod:`codegen.modbus_map`): the header (rows,
+them through the register map (:mod:`codegen.program.modbus_map`): the header (rows,
 ticks per row, cycles, axes), the int32 positions low word first from
 ``table_reg`` on, and last the start flag, so the resident player plays the
 table once it has booted.
@@ -30,6 +30,7 @@ to ``time_s``.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,12 +38,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from codegen.banner import match_banner
+from codegen.program.banner import match_banner
 from codegen.checks import MAX_SIM_SECONDS, show_value
 from codegen.errors import ParameterError
-from codegen.pulses import PulseTable
-from codegen.robot import Robot, default_robot
-from codegen.robotfile import robot_from_manifest
+from codegen.program.pulses import PulseTable
+from codegen.model.robot import Robot, default_robot
+from codegen.model.robotfile import robot_from_manifest
 from hil.validate import Check, Plan, Report, Tolerances, plan_from_manifest, validate
 
 #: Seconds of simulated time ``hil sim`` runs by default.
@@ -132,15 +133,15 @@ def parse_inputs_script(text: str, filename: str = "<inputs>") -> list[tuple[flo
 
 def companion_paths(program: Path) -> tuple[Path, Path]:
     """``NAME.pulses.csv`` and ``NAME.manifest.json`` beside ``NAME.bas`` (the naming rule of
-    :meth:`codegen.bundle.Bundle.paths`)."""
-    from codegen.bundle import Bundle
+    :meth:`codegen.program.bundle.Bundle.paths`)."""
+    from codegen.program.bundle import Bundle
 
     p = Bundle.paths(program)
     return p.pulses_csv, p.manifest
 
 
 def _modbus_map():
-    from codegen.modbus_map import DEFAULT_MAP
+    from codegen.program.modbus_map import DEFAULT_MAP
 
     return DEFAULT_MAP
 
@@ -264,10 +265,8 @@ def simulate_program(
     stepwise run, :mod:`hil.live`); it must run the same ticks and return the controller's trace.
     ``io``: the controller's ``(inputs, outputs)`` instead of the robot file's (expansion I/O).
     """
-    from codegen.bundle import load_bundle
     from codegen.fileio import read_text
-    from hil.controller import controller_for
-    from hil.project import load_into, load_project
+    from hil.project import load_project
     from hil.zbasic import BasicError
 
     program = Path(path)
@@ -275,11 +274,66 @@ def simulate_program(
                                     and 0 < seconds <= MAX_SIM_SECONDS):
         raise ParameterError(f"seconds must be a number in (0, {MAX_SIM_SECONDS:g}], got {seconds!r}")
     project = load_project([program, *extra_programs])
+    run = _read_run(program, pulses_path, manifest_path, robot)
+    inputs: list[tuple[float, int, int]] = []
+    if inputs_script is not None:
+        ipath = Path(inputs_script)
+        inputs = parse_inputs_script(read_text(ipath, "inputs script"), str(ipath))
+    seconds, run_notes = _seconds_for(seconds, run)
+    controller, notes = _loaded_controller(program, run, project, inputs, missing_drives, io)
+    release = StartRelease(controller, run.manifest)
+    controller.print_hook = release
+    if run.table is not None and not full_trace:
+        controller.set_period(run.table.cycle_ticks)  # prove whole cycles equal instead of storing them
+    try:
+        trace = (runner or _plain_run)(controller, float(seconds), inputs or None,
+                                       RunContext(run.robot, run.table, run.cycles))
+    except BasicError as exc:
+        raise ParameterError(str(exc)) from None
 
-    # the bundle: program + table + manifest, checked to belong together (codegen.bundle)
-    manifest: dict[str, Any] | None = None
-    mpath = ppath = None
-    table = None
+    ctl = run.robot.controller
+    k_estop = _estop_on_tick(inputs, ctl.estop_input, ctl.servo_period_s)
+    judge = functools.partial(_judge, run, controller, release, k_estop, tolerances,
+                              check_bundle=run.is_bas and not extra_programs)
+    report = judge(trace)
+    if trace.repeats and (not report.passed or full_trace):
+        trace = trace.expanded()  # exact ticks and counts in every message
+        report = judge(trace)
+    run_notes += release.notes()
+    label, samples = controller.scope_capture()
+    return SimResult(trace, report, list(trace.console), program, run.pulses_path, run.manifest_path, run.table,
+                     run.plan, run.robot, run.template, run.cycles, (*notes, *run_notes, *report.notes),
+                     (label, tuple(samples)))
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What a replay is judged against: the bundle's table and manifest, the robot, the plan."""
+
+    bundle: Any                    # codegen.program.bundle.LoadedBundle / _SideFiles, or None
+    manifest: dict[str, Any] | None
+    manifest_path: Path | None
+    pulses_path: Path | None
+    table: PulseTable | None       # columns relabelled to the robot's axes
+    robot: Robot
+    limits: bool                   # judge the robot's limits (a robot, table or manifest says which axes)
+    is_bas: bool
+    template: str | None
+    cycles: int | None
+    plan: Plan | None
+
+    @property
+    def resident(self) -> bool:
+        """A resident ``player`` program (its table arrives in the Modbus registers)."""
+        return self.template == "player"
+
+
+def _read_run(program: Path, pulses_path: str | Path | None, manifest_path: str | Path | None,
+              robot: Robot | None) -> _Run:
+    """The bundle beside the program (checked to belong together, :mod:`codegen.program.bundle`),
+    the robot (given, else the manifest's, else the built-in one) and what the manifest says."""
+    from codegen.program.bundle import load_bundle
+
     is_bas = program.suffix.lower() == ".bas"
     bundle: Any = None
     if is_bas:
@@ -287,43 +341,47 @@ def simulate_program(
                              check_program_hash=False)  # reported as the "bundle" check instead
     elif pulses_path is not None or manifest_path is not None:
         bundle = _load_side_files(pulses_path, manifest_path)
+    manifest = bundle.manifest if bundle is not None else None
+    mpath = bundle.manifest_path if bundle is not None else None
+    ppath = bundle.pulses_path if bundle is not None else None
     robot_known = robot is not None
-    if bundle is not None:
-        manifest, mpath, ppath = bundle.manifest, bundle.manifest_path, bundle.pulses_path
-        if robot is None and manifest and "robot" in manifest:
-            robot = robot_from_manifest(manifest["robot"])
-        if robot is None:
-            robot = default_robot()
-        if bundle.table is not None:
-            table = relabel_table(bundle.table, robot, ppath)
-    if robot is None:
-        robot = default_robot()
-    limits = robot_known or table is not None or manifest is not None
-
-    inputs: list[tuple[float, int, int]] = []
-    if inputs_script is not None:
-        ipath = Path(inputs_script)
-        inputs = parse_inputs_script(read_text(ipath, "inputs script"), str(ipath))
-
-    inputs_meta = manifest.get("inputs", {}) if manifest else {}
-    template = inputs_meta.get("template") if isinstance(inputs_meta, dict) else None
-    cycles = inputs_meta.get("cycles") if isinstance(inputs_meta, dict) else None
+    if robot is None and manifest and "robot" in manifest:
+        robot = robot_from_manifest(manifest["robot"])
+    robot = robot or default_robot()
+    table = relabel_table(bundle.table, robot, ppath) if bundle is not None and bundle.table is not None else None
+    meta = manifest.get("inputs", {}) if manifest else {}
+    template = meta.get("template") if isinstance(meta, dict) else None
+    cycles = meta.get("cycles") if isinstance(meta, dict) else None
     if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 0):
         raise ParameterError(f"manifest {mpath}: inputs.cycles must be an integer >= 0, got {cycles!r}")
     plan = plan_from_manifest(manifest) if manifest and table is not None else None
-    resident = template == "player"
+    return _Run(bundle, manifest, mpath, ppath, table, robot, robot_known or table is not None or manifest is not None,
+                is_bas, template, cycles, plan)
 
-    run_notes: list[str] = []
-    if seconds is None:
-        seconds = DEFAULT_SECONDS
-        if table is not None and cycles:
-            seconds = max(seconds, cycles * table.cycle_ticks * table.servo_period + MARGIN_SECONDS)
-        if seconds > MAX_SIM_SECONDS:
-            run_notes.append(f"the manifest's {cycles} cycles need {seconds:.0f} s; simulated the limit of "
-                             f"{MAX_SIM_SECONDS:g} s (--seconds)")
-            seconds = MAX_SIM_SECONDS
 
-    ctl = robot.controller
+def _seconds_for(seconds: float | None, run: _Run) -> tuple[float, list[str]]:
+    """The simulated seconds (given, else the default or the manifest's cycles plus the margin,
+    clamped to :data:`MAX_SIM_SECONDS`) and a note when clamped."""
+    if seconds is not None:
+        return float(seconds), []
+    seconds = DEFAULT_SECONDS
+    table, cycles = run.table, run.cycles
+    if table is not None and cycles:
+        seconds = max(seconds, cycles * table.cycle_ticks * table.servo_period + MARGIN_SECONDS)
+    if seconds > MAX_SIM_SECONDS:
+        return MAX_SIM_SECONDS, [f"the manifest's {cycles} cycles need {seconds:.0f} s; simulated the limit of "
+                                 f"{MAX_SIM_SECONDS:g} s (--seconds)"]
+    return seconds, []
+
+
+def _loaded_controller(program: Path, run: _Run, project: Any, inputs: list[tuple[float, int, int]],
+                       missing_drives: tuple[int, ...], io: tuple[int, int] | None) -> tuple[Any, list[str]]:
+    """The robot's simulated controller with the project loaded (a player preloaded with its table)."""
+    from hil.controller import controller_for
+    from hil.project import load_into
+    from hil.zbasic import BasicError
+
+    robot, table = run.robot, run.table
     try:
         # a user's program without a table may use every axis number the controller has (max_axes)
         controller = controller_for(robot, missing_drives=tuple(missing_drives),
@@ -334,52 +392,37 @@ def simulate_program(
         notes = load_into(controller, project)
     except BasicError as exc:
         raise ParameterError(str(exc)) from None
-    if resident:
+    if run.resident:
         if table is None:
             raise ParameterError(f"{program} is a player program: it needs its pulse table "
                                  f"(NAME.pulses.csv beside it or --pulses) to preload the Modbus registers")
-        preload_player(controller, table, int(cycles or 0))
+        preload_player(controller, table, int(run.cycles or 0))
     for _, n, _ in inputs:
         if n >= controller.n_inputs:
             raise ParameterError(f"inputs script: input {show_value(n)} does not exist (the controller has "
                                  f"{controller.n_inputs} inputs, 0..{controller.n_inputs - 1})")
     controller.statement_limit = MAX_SIM_STATEMENTS
-    release = StartRelease(controller, manifest)
-    controller.print_hook = release
-    if table is not None and not full_trace:
-        controller.set_period(table.cycle_ticks)  # prove whole cycles equal instead of storing them
-    try:
-        ctx = RunContext(robot, table, cycles)
-        trace = (runner or _plain_run)(controller, float(seconds), inputs or None, ctx)
-    except BasicError as exc:
-        raise ParameterError(str(exc)) from None
+    return controller, list(notes)
 
-    k_estop = _estop_on_tick(inputs, ctl.estop_input, ctl.servo_period_s)
 
-    def judge(tr: Any) -> Report:
-        rep = validate(tr, table, robot, planned=plan, cycles=cycles, resident=resident,
-                       estop_expected=k_estop is not None, tolerances=tolerances, limits=limits)
-        extra = []
-        if resident and k_estop is None:
-            extra.append(_player_check(controller, int(cycles or 0)))
-        if k_estop is not None:
-            extra.append(_estop_check(tr, k_estop, ctl.estop_input))
-        banner = release.check(table)
-        if banner is not None:
-            extra.append(banner)
-        mismatch = bundle.program_mismatch() if is_bas and not extra_programs else None
-        if mismatch is not None:
-            extra.append(Check("bundle", False, mismatch))
-        return rep.with_checks(extra) if extra else rep
-
-    report = judge(trace)
-    if trace.repeats and (not report.passed or full_trace):
-        trace = trace.expanded()  # exact ticks and counts in every message
-        report = judge(trace)
-    run_notes += release.notes()
-    label, samples = controller.scope_capture()
-    return SimResult(trace, report, list(trace.console), program, ppath, mpath, table, plan, robot,
-                     template, cycles, (*notes, *run_notes, *report.notes), (label, tuple(samples)))
+def _judge(run: _Run, controller: Any, release: "StartRelease", k_estop: int | None, tolerances: Tolerances,
+           trace: Any, *, check_bundle: bool) -> Report:
+    """Validate ``trace`` and add the run's own checks (player, e-stop, banner, bundle)."""
+    ctl = run.robot.controller
+    rep = validate(trace, run.table, run.robot, planned=run.plan, cycles=run.cycles, resident=run.resident,
+                   estop_expected=k_estop is not None, tolerances=tolerances, limits=run.limits)
+    extra = []
+    if run.resident and k_estop is None:
+        extra.append(_player_check(controller, int(run.cycles or 0)))
+    if k_estop is not None:
+        extra.append(_estop_check(trace, k_estop, ctl.estop_input))
+    banner = release.check(run.table)
+    if banner is not None:
+        extra.append(banner)
+    mismatch = run.bundle.program_mismatch() if check_bundle else None
+    if mismatch is not None:
+        extra.append(Check("bundle", False, mismatch))
+    return rep.with_checks(extra) if extra else rep
 
 
 @dataclass(frozen=True)
@@ -392,7 +435,7 @@ class _SideFiles:
 
 def _load_side_files(pulses_path: str | Path | None, manifest_path: str | Path | None) -> _SideFiles:
     """Table and manifest given explicitly for a project (no NAME.bas bundle)."""
-    from codegen.bundle import Bundle, load_manifest, load_table
+    from codegen.program.bundle import Bundle, load_manifest, load_table
 
     mpath = Path(manifest_path) if manifest_path is not None else (
         Bundle.manifest_beside_table(pulses_path) if pulses_path is not None else None)
