@@ -155,13 +155,20 @@ _ROOT = str(Path(__file__).resolve().parents[2])
 
 
 def _reap(proc: subprocess.Popen) -> None:
-    """Kill the child if it still runs (a finaliser: no exception may escape)."""
+    """Kill the child if it still runs and close our ends of its pipes (a finaliser: no exception
+    may escape; an unclosed pipe would leak a descriptor per session)."""
     try:
         if proc.poll() is None:
             proc.kill()
         proc.wait(timeout=QUIT_LIMIT_S)
     except (OSError, subprocess.TimeoutExpired):
         pass
+    for pipe in (proc.stdin, proc.stdout, proc.stderr):
+        if pipe is not None:
+            try:
+                pipe.close()
+            except OSError:
+                pass
 
 
 class _SelectReplies:
