@@ -565,7 +565,8 @@ def hil_sim(program: tuple[Path, ...], missing_drives: tuple[int, ...], pulses_f
 
 def _keeps_previous_program_on_interrupt(f: Callable) -> Callable:
     """One-line errors also when the command object is invoked on its own (not through ``main``),
-    and on Ctrl-C the reminder that the controller keeps its previous program."""
+    and on Ctrl-C what the controller runs now: its previous program (the upload did not commit),
+    the new one (committed; stopped or not), or the released program (zmotion and Modbus routes)."""
 
     @functools.wraps(f)
     def wrapper(*args: Any, **kw: Any) -> Any:
@@ -573,6 +574,9 @@ def _keeps_previous_program_on_interrupt(f: Callable) -> Callable:
             with one_line_errors():
                 return f(*args, **kw)
         except KeyboardInterrupt as exc:
+            if getattr(exc, "released", False):  # hil.link.watch.ReleasedInterrupted
+                fail(f"interrupted while sampling: the program was released and is running on the controller "
+                     f"({exc}); zmc-gait sends no stop on this route: stop it there", 130)
             committed = getattr(exc, "committed", None)  # hil.link.replay.SamplingInterrupted
             if committed is None:
                 fail("interrupted; an upload commits only when complete, so the controller keeps its "

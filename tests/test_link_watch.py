@@ -297,3 +297,51 @@ def test_stopping_short_of_a_measurable_remainder_does_not_cover_the_plan():
     for v in (0.0, 50.0, 99.0):
         assert m.add(np.array([v]), 1e-4)
     assert not m.reached_end and m.settled == 100
+
+
+class _InterruptedSource:
+    """A controller whose third DPOS read is interrupted by Ctrl-C (the program is running)."""
+
+    name = "test source"
+    resolution = 0.0
+
+    def __init__(self) -> None:
+        self.reads = 0
+        self.closed = False
+
+    def read(self) -> list[float]:
+        self.reads += 1
+        if self.reads == 3:
+            raise KeyboardInterrupt
+        return [0.0]
+
+    def finished(self) -> str | None:
+        return None
+
+    def release(self, flag_reg: int) -> None:
+        pass
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_ctrl_c_while_sampling_says_the_released_program_runs_and_closes_the_source():
+    from hil.link.watch import Matcher, ReleasedInterrupted, _sample
+
+    src = _InterruptedSource()
+    with pytest.raises(ReleasedInterrupted) as exc:
+        _sample(src, Matcher(np.arange(10.0)[:, None], 0.0), 5.0, 0.0, 0.0, None)  # a plan still to play
+    assert exc.value.released and src.closed and "test source" in str(exc.value)
+
+
+def test_hil_serial_ctrl_c_on_a_released_route_names_the_running_program(trot, monkeypatch):
+    from hil.link import watch
+    from hil.link.watch import ReleasedInterrupted
+
+    def interrupted(*args, **kw):
+        raise ReleasedInterrupted("Modbus TCP 127.0.0.1:1502 unit 1")
+
+    monkeypatch.setattr(watch, "serial_via_modbus", interrupted)
+    r = entry_run("hil", "serial", trot, "--via", "modbus", "--ip", "127.0.0.1:1502")
+    assert r.exit_code == 130
+    assert "released and is running on the controller" in r.stderr and "previous program" not in r.stderr

@@ -329,6 +329,17 @@ def _end_of_run(source: DposSource, matcher: Matcher, got: _Samples, t0: float, 
     return None
 
 
+class ReleasedInterrupted(KeyboardInterrupt):
+    """Ctrl-C while sampling a released program: it runs on the controller (no stop is sent on the
+    zmotion and Modbus routes; the operator stops it there)."""
+
+    released = True
+
+    def __init__(self, source: str) -> None:
+        super().__init__(source)
+        self.source = source
+
+
 def _sample(source: DposSource, matcher: Matcher, wall_limit: float, poll_interval: float, idle_sleep: float,
             progress: Callable[[int, int], None] | None,
             on_sample: Callable[[int, list[float]], None] | None = None) -> _Samples:
@@ -354,6 +365,8 @@ def _sample(source: DposSource, matcher: Matcher, wall_limit: float, poll_interv
                 time.sleep(poll_interval)
             elif idle_sleep and len(got.rows) > 1 and got.rows[-1] == got.rows[-2]:
                 time.sleep(idle_sleep)  # nothing moved since the last sample: no busy loop
+    except KeyboardInterrupt:
+        raise ReleasedInterrupted(source.name) from None
     finally:
         source.close()
     return got
