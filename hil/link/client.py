@@ -445,136 +445,35 @@ class LinkClient:
 
     def _send_data(self, data: bytes, start: int, window: int, progress: ProgressFn | None,
                    max_segment: int, min_segment: int, previous: str | None, boot: str) -> dict:
-        n = len(data)
-        seg_size = max_segment
-        clean = 0
-        next_off = start
-        unacked: dict[int, _Seg] = {}
-        tx = 0
-        stats = {"retries": 0, "naks": 0, "frames": 0, "bytes": 0}
-        ack_time = self._line_time(16)
-        self.last_rx = time.monotonic()
-        last_done = -1
-        resend: list[_Seg] = []
-        # tx number of the first transmission of each exact byte range: an ACK names a range,
-        # not a transmission, so only the earliest copy of that range is known to be before it
-        first_tx: dict[tuple[int, int], int] = {}
-
-        def done_bytes() -> int:
-            return min(unacked) if unacked else next_off
-
-        def transmit(segs: list[_Seg]) -> None:
-            nonlocal tx
-            if not segs:
-                return
-            batch = bytearray()
-            now = time.monotonic()
-            ids = {id(s) for s in segs}
-            # bytes ahead on the line: frames in flight (sent, not ACKed), then this batch
-            ahead = sum(len(u.frame) for u in unacked.values() if u.tx < (1 << 62) and id(u) not in ids)
-            for s in segs:
-                tx += 1
-                s.tx = tx
-                s.sent_at = now
-                ahead += len(s.frame)
-                s.deadline = now + ahead * self.byte_time + ack_time + self.timeout
-                first_tx.setdefault((s.off, s.end), tx)
-                batch += s.frame
-            self._write(bytes(batch))
-
-        def lost(s: _Seg) -> None:
-            """Schedule ``s`` for retransmission, split to the current frame size."""
-            nonlocal seg_size, clean
-            clean = 0
-            seg_size = max(min_segment, seg_size // 2)
-            del unacked[s.off]
-            s.tries += 1
-            stats["retries"] += 1
-            if s.tries > self.retries:
-                line = data.count(b"\n", 0, s.off) + 1
-                resume = min([s.off, *unacked]) if unacked else s.off
-                raise RetriesExhaustedError(
-                    f"program bytes {s.off}..{s.end} (line {line}) not acknowledged after "
-                    f"{self.retries} retries ({stats['naks']} bad-checksum NAKs); "
-                    f"{self._kept(previous)}; run again to resume from byte {resume}")
-            off = s.off
-            while off < s.end:
-                piece = self._segment(data[:s.end], off, seg_size)
-                piece.tries = s.tries
-                piece.tx = 1 << 62           # not sent yet: neither "earlier" than any ACK ...
-                piece.deadline = float("inf")  # ... nor timed out
-                unacked[piece.off] = piece
-                resend.append(piece)
-                off = piece.end
-
-        while next_off < n or unacked:
-            # fill the window: retransmissions first, then new data
-            batch = [s for s in resend if s.off in unacked and unacked[s.off] is s]
-            resend.clear()
-            while next_off < n and len(unacked) < window:
-                s = self._segment(data, next_off, seg_size)
-                unacked[s.off] = s
-                batch.append(s)
-                next_off = s.end
-                stats["frames"] += 1
-                stats["bytes"] += s.end - s.off
-            transmit(batch)
-            if not unacked:
+        """Send ``data[start:]`` in a sliding window of frames until every byte is ACKed (see
+        :class:`_Window`); ``progress(done, total)`` when the ACKed prefix grows."""
+        w = _Window(self, data, start, max_segment, min_segment, previous)
+        n, last_done = len(data), -1
+        while w.next_off < n or w.unacked:
+            w.transmit(w.fill(window))
+            if not w.unacked:
                 break
             silence = 3 * self.timeout + self._line_time(2 * max_segment + 64)
-            deadline = min(min(s.deadline for s in unacked.values()), self.last_rx + silence)
+            deadline = min(min(s.deadline for s in w.unacked.values()), self.last_rx + silence)
             frames = self._frames(deadline)
             now = time.monotonic()
             for fr in frames:
                 if fr.kind == "A":
-                    f = fr.rest.split(b" ")
-                    if len(f) != 3:
-                        continue
-                    cum, off, ln = hexint(f[0]), hexint(f[1]), hexint(f[2])
-                    acked = [s for s in unacked.values()
-                             if (off <= s.off and s.end <= off + ln) or s.end <= cum]
-                    if not acked:
-                        continue
-                    # the ACKed frame left the host no earlier than the first copy of its range;
-                    # a frame retransmitted since may still be on the line, so it is not "lost"
-                    newest = first_tx.get((off, off + ln), 0)
-                    for s in acked:
-                        del unacked[s.off]
-                        if s.tries == 0:
-                            clean += 1
-                    if clean >= 16 and seg_size < max_segment:
-                        seg_size, clean = min(max_segment, seg_size * 2), 0
-                    # FIFO line: anything sent before the frame just ACKed and still unACKed is lost
-                    for s in [s for s in unacked.values() if s.tx < newest]:
-                        lost(s)
+                    w.on_ack(fr.rest)
                 elif fr.kind == "N":
-                    stats["naks"] += 1
-                    f = fr.rest.split(b" ")
-                    code = int(f[1]) if len(f) > 1 and f[1].isdigit() else 0
-                    if code == ErrorCode.NO_SESSION:
-                        raise self._reset_error(done_bytes(), n, previous, boot)
-                    if code == ErrorCode.RANGE:
-                        raise ControllerRefusedError(
-                            f"controller refused program data: error {code} RANGE; {self._kept(previous)}", code)
-                    if code == ErrorCode.BAD_FRAME and len(f) > 2:
-                        s = unacked.get(hexint(f[2]))
-                        # only once the ACK of its latest copy is overdue (bytes ahead of it on
-                        # the line + its ACK): a NAK for another frame must not resend it again
-                        if s is not None and s.tx < (1 << 62) and now >= s.deadline - self.timeout:
-                            lost(s)
+                    w.on_nak(fr.rest, now, boot)
             now = time.monotonic()
-            for s in [s for s in unacked.values() if now >= s.deadline]:
-                lost(s)
+            w.expire(now)
             if now - self.last_rx > silence:
                 raise NoReplyError(
                     f"no reply from the controller at {self.url} for {now - self.last_rx:.1f} s during "
-                    f"the upload ({done_bytes()} of {n} bytes acknowledged): link cut?; "
+                    f"the upload ({w.done_bytes()} of {n} bytes acknowledged): link cut?; "
                     f"{self._kept(previous)}; run again to resume")
-            d = done_bytes()
+            d = w.done_bytes()
             if progress is not None and d != last_done:
                 last_done = d
                 progress(d, n)
-        return stats
+        return w.stats
 
     def _reset_error(self, done: int, n: int, previous: str | None, boot: str) -> ControllerResetError:
         try:
@@ -682,3 +581,137 @@ def _check_still_running(link: LinkClient, start_tick: int, settle_s: float) -> 
         if st == 0 or time.monotonic() >= deadline:
             return
         time.sleep(0.02)
+
+
+class _Window:
+    """The sliding window of one upload: frames in flight, their deadlines, retransmission.
+
+    The line is FIFO: an ACK of a range proves every frame sent before the first copy of that
+    range arrived or was lost; a lost frame is resent split to the current frame size, which
+    halves on every loss and doubles after 16 clean ACKs (between ``min_segment`` and
+    ``max_segment`` bytes).
+    """
+
+    def __init__(self, link: "LinkClient", data: bytes, start: int, max_segment: int, min_segment: int,
+                 previous: str | None) -> None:
+        self.link, self.data, self.previous = link, data, previous
+        self.max_segment, self.min_segment = max_segment, min_segment
+        self.seg_size = max_segment
+        self.clean = 0
+        self.next_off = start
+        self.unacked: dict[int, _Seg] = {}
+        self.tx = 0
+        self.stats = {"retries": 0, "naks": 0, "frames": 0, "bytes": 0}
+        self.ack_time = link._line_time(16)
+        link.last_rx = time.monotonic()
+        self.resend: list[_Seg] = []
+        # tx number of the first transmission of each exact byte range: an ACK names a range,
+        # not a transmission, so only the earliest copy of that range is known to be before it
+        self.first_tx: dict[tuple[int, int], int] = {}
+
+    def done_bytes(self) -> int:
+        """Bytes ACKed from the start without a gap."""
+        return min(self.unacked) if self.unacked else self.next_off
+
+    def fill(self, window: int) -> list[_Seg]:
+        """What to send now: retransmissions first, then new data up to ``window`` frames in flight."""
+        batch = [s for s in self.resend if s.off in self.unacked and self.unacked[s.off] is s]
+        self.resend.clear()
+        while self.next_off < len(self.data) and len(self.unacked) < window:
+            s = self.link._segment(self.data, self.next_off, self.seg_size)
+            self.unacked[s.off] = s
+            batch.append(s)
+            self.next_off = s.end
+            self.stats["frames"] += 1
+            self.stats["bytes"] += s.end - s.off
+        return batch
+
+    def transmit(self, segs: list[_Seg]) -> None:
+        """Write ``segs`` in one batch; each one's deadline counts the bytes ahead of it on the line."""
+        if not segs:
+            return
+        link = self.link
+        batch = bytearray()
+        now = time.monotonic()
+        ids = {id(s) for s in segs}
+        # bytes ahead on the line: frames in flight (sent, not ACKed), then this batch
+        ahead = sum(len(u.frame) for u in self.unacked.values() if u.tx < (1 << 62) and id(u) not in ids)
+        for s in segs:
+            self.tx += 1
+            s.tx = self.tx
+            s.sent_at = now
+            ahead += len(s.frame)
+            s.deadline = now + ahead * link.byte_time + self.ack_time + link.timeout
+            self.first_tx.setdefault((s.off, s.end), self.tx)
+            batch += s.frame
+        link._write(bytes(batch))
+
+    def lost(self, s: _Seg) -> None:
+        """Schedule ``s`` for retransmission, split to the current frame size."""
+        link = self.link
+        self.clean = 0
+        self.seg_size = max(self.min_segment, self.seg_size // 2)
+        del self.unacked[s.off]
+        s.tries += 1
+        self.stats["retries"] += 1
+        if s.tries > link.retries:
+            line = self.data.count(b"\n", 0, s.off) + 1
+            resume = min([s.off, *self.unacked]) if self.unacked else s.off
+            raise RetriesExhaustedError(
+                f"program bytes {s.off}..{s.end} (line {line}) not acknowledged after "
+                f"{link.retries} retries ({self.stats['naks']} bad-checksum NAKs); "
+                f"{link._kept(self.previous)}; run again to resume from byte {resume}")
+        off = s.off
+        while off < s.end:
+            piece = link._segment(self.data[:s.end], off, self.seg_size)
+            piece.tries = s.tries
+            piece.tx = 1 << 62           # not sent yet: neither "earlier" than any ACK ...
+            piece.deadline = float("inf")  # ... nor timed out
+            self.unacked[piece.off] = piece
+            self.resend.append(piece)
+            off = piece.end
+
+    def on_ack(self, rest: bytes) -> None:
+        """``A cum off len``: drop the ACKed frames; every frame sent before them is lost."""
+        f = rest.split(b" ")
+        if len(f) != 3:
+            return
+        cum, off, ln = hexint(f[0]), hexint(f[1]), hexint(f[2])
+        acked = [s for s in self.unacked.values() if (off <= s.off and s.end <= off + ln) or s.end <= cum]
+        if not acked:
+            return
+        # the ACKed frame left the host no earlier than the first copy of its range;
+        # a frame retransmitted since may still be on the line, so it is not "lost"
+        newest = self.first_tx.get((off, off + ln), 0)
+        for s in acked:
+            del self.unacked[s.off]
+            if s.tries == 0:
+                self.clean += 1
+        if self.clean >= 16 and self.seg_size < self.max_segment:
+            self.seg_size, self.clean = min(self.max_segment, self.seg_size * 2), 0
+        # FIFO line: anything sent before the frame just ACKed and still unACKed is lost
+        for s in [s for s in self.unacked.values() if s.tx < newest]:
+            self.lost(s)
+
+    def on_nak(self, rest: bytes, now: float, boot: str) -> None:
+        """``N code [off]``: a reset or a refusal ends the upload; a bad frame is resent when due."""
+        link = self.link
+        self.stats["naks"] += 1
+        f = rest.split(b" ")
+        code = int(f[1]) if len(f) > 1 and f[1].isdigit() else 0
+        if code == ErrorCode.NO_SESSION:
+            raise link._reset_error(self.done_bytes(), len(self.data), self.previous, boot)
+        if code == ErrorCode.RANGE:
+            raise ControllerRefusedError(
+                f"controller refused program data: error {code} RANGE; {link._kept(self.previous)}", code)
+        if code == ErrorCode.BAD_FRAME and len(f) > 2:
+            s = self.unacked.get(hexint(f[2]))
+            # only once the ACK of its latest copy is overdue (bytes ahead of it on
+            # the line + its ACK): a NAK for another frame must not resend it again
+            if s is not None and s.tx < (1 << 62) and now >= s.deadline - link.timeout:
+                self.lost(s)
+
+    def expire(self, now: float) -> None:
+        """Every frame whose ACK is overdue is lost."""
+        for s in [s for s in self.unacked.values() if now >= s.deadline]:
+            self.lost(s)
