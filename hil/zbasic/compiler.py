@@ -25,7 +25,7 @@ import math
 import re
 from collections import ChainMap
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 from lark import Token, Tree
 
@@ -1399,25 +1399,11 @@ class _Compiler:
                 bare: bool = False) -> None:
         name = str(name_tok).upper()
         if name in self.subs_decl:
-            if axis_node is not None:
-                raise self.err(ref, "AXIS(n) cannot follow a SUB call")
-            if chan is not None:
-                raise self.err(ref, f"SUB {name} takes no channel")
-            sub = self.subs_decl[name]
-            if len(args) != len(sub.params):
-                raise self.err(ref, f"SUB {name} takes {len(sub.params)} argument(s), got {len(args)}")
-            self.emit(st, "call", sub.key, [self.expr(a) for a in args])
+            self.sub_call(st, ref, name, args, axis_node, chan)
             return
         arr = self.lookup_array(name)
         if arr is not None and not bare:
-            # bulk fill arr(start, v1, v2, ...) like TABLE's: lowered to one element write each
-            if len(args) < 2:
-                raise self.err(ref, f"{name}(start, v1, ...) fills the array; {name}(i) alone is not a statement")
-            start = self.expr(args[0])
-            for k, v in enumerate(args[1:]):
-                idx = start if k == 0 else self.fold(f"({start.src} + {float(k)!r})", start,
-                                                     Expr(repr(float(k)), 0, float(k)), ref)
-                self.emit(st, "let_arr", (arr[0], arr[1]), idx, self.expr(v))
+            self.array_fill(st, ref, name, arr, args)
             return
         if name == "WAITIDLE" and chan is None:
             self.wait_idle_call(st, ref, args, axis_node)
@@ -1425,102 +1411,162 @@ class _Compiler:
         why = N.unmodelled(name)
         if why and self.lookup_var(name) is None:
             raise self.err(ref, f"{name} is {why}")
-        if name in N.COMMANDS:
-            lo, hi, axis_ok = N.COMMANDS[name]
-            if axis_node is not None and not axis_ok:
-                raise self.err(ref, f"AXIS(n) cannot follow {name}")
-            if chan is not None and name not in N.CHANNEL_COMMANDS:
-                raise self.err(ref, f"{name} takes no channel (#n)")
-            if chan is None and name in N.CHANNEL_COMMANDS:
-                raise self.err(ref, f"{name} needs a channel: {name} #n, ...")
-            if not (lo <= len(args) <= hi):
-                if lo == hi:
-                    want = f"{lo} argument{'s' if lo != 1 else ''}"
-                elif hi >= 64:
-                    want = f"at least {lo} argument{'s' if lo != 1 else ''}"
-                else:
-                    want = f"{lo} to {hi} arguments"
-                raise self.err(ref, f"{name} takes {want}, got {len(args)}")
-            if self.online and name in ("DELAY", "WA", "GET", "RUN"):
-                raise self.err(ref, f"{name} is not allowed online")
-            if name in ("RUN", "STOP"):
-                fname = self.file_arg(args[0], name)
-                task = self.expr(args[1]) if len(args) > 1 else None
-                self.emit(st, "run_file" if name == "RUN" else "stop_file", fname, task)
-                return
-            if name == "GET":
-                if len(args) != 1:
-                    raise self.err(ref, "GET #n, var waits for one byte; the form that reads several is "
-                                        "n = GET #ch, array, count")
-                tgt = args[0]
-                ch = self.expr(chan.children[1])
-                if not (isinstance(tgt, Tree) and tgt.data == "ref"):
-                    raise self.err(tgt, "GET #n, needs a variable to receive the character")
-                tn, tparens, targs, tax = self.args_of(tgt)
-                if tax is not None or tparens:
-                    if tax is None and len(targs) == 1 and self.lookup_array(str(tn).upper()) is not None:
-                        a2 = self.lookup_array(str(tn).upper())
-                        self.emit(st, "get_ch", ch, ("arr", (a2[0], a2[1]), self.expr(targs[0])))
-                        return
-                    raise self.err(tgt, "GET #n, needs a variable or an array element")
-                self.emit(st, "get_ch", ch, ("var", self.var_target(tn)))
-                return
-            if name == "PUTCHAR" and isinstance(args[0], Tree) and args[0].data == "ref":
-                an, ap, aa, ax_ = self.args_of(args[0])
-                arr = self.lookup_array(str(an).upper())
-                if arr is not None and ap and len(aa) == 2 and ax_ is None:
-                    # PUTCHAR #ch, array(start, count): count bytes of the array (binary send)
-                    self.emit(st, "putchar_arr", self.expr(chan.children[1]), (arr[0], arr[1]),
-                              self.expr(aa[0]), self.expr(aa[1]))
-                    return
-            if name in ("SCOPE", "PUTCHAR"):  # controller: channels / arrays as arguments (see scope_args)
-                es = self.scope_args(args) if name == "SCOPE" else \
-                    [self.expr(chan.children[1])] + [self.putchar_item(a) for a in args]
-                self.emit(st, "ctl", name, es, None, None)
-                return
-            es = [self.expr(a) for a in args]
-            ax = self.expr(axis_node) if axis_node is not None else None
-            if name in N.DEVICE_COMMANDS:
-                if chan is not None:
-                    es = [self.expr(chan.children[1])] + es
-                self.emit(st, "ctl", name, es, ax, None)
-            elif name in N.MOVE_COMMANDS:
-                self.emit(st, "move", name, es, ax)
-            elif name == "VMOVE":
-                self.emit(st, "vmove", es[0], ax)
-            elif name in ("FORWARD", "REVERSE"):  # continuous moves: VMOVE(1) / VMOVE(-1)
-                d = 1.0 if name == "FORWARD" else -1.0
-                self.emit(st, "vmove", Expr(fmt_const(d), 0, d), ax)
-            elif name == "TABLE":
-                self.emit(st, "fill_table", es[0], es[1:])
-            elif name == "BASE":
-                self.emit(st, "base", es)
-            elif name in ("DELAY", "WA"):
-                self.emit(st, "delay", es[0])
-            elif name == "OP" and len(es) == 2:
-                self.emit(st, "let_op", es[0], es[1])
-            elif name == "OP":  # controller: OP(first, last, value[, mask]) [manual p.152]
-                self.emit(st, "ctl", "OP", es, None, None)
-            elif name == "RAPIDSTOP":
-                self.emit(st, "rapidstop", es[0] if es else None)
-            elif name == "CANCEL":
-                self.emit(st, "cancel", es[0] if es else None, ax)
-            elif name == "DATUM":
-                if len(es) == 2:
-                    self.emit(st, "ctl", "DATUM", es, ax, None)  # drive homing DATUM(21, mode)
-                else:
-                    self.emit(st, "datum", es[0], ax)
+        if name not in N.COMMANDS:
+            raise self.not_a_command(ref, name, chan)
+        self.check_command_form(ref, name, args, axis_node, chan)
+        special = _SPECIAL_COMMANDS.get(name)
+        if special is not None and special(self, st, ref, name, args, chan):
             return
+        es = [self.expr(a) for a in args]
+        ax = self.expr(axis_node) if axis_node is not None else None
+        if name in N.DEVICE_COMMANDS:
+            if chan is not None:
+                es = [self.expr(chan.children[1])] + es
+            self.emit(st, "ctl", name, es, ax, None)
+        elif name in N.MOVE_COMMANDS:
+            self.emit(st, "move", name, es, ax)
+        else:
+            emit = _PLAIN_COMMANDS.get(name)
+            if emit is not None:
+                emit(self, st, name, es, ax)
+
+    def sub_call(self, st: Tree, ref: Any, name: str, args: list[Any], axis_node: Any, chan: Any) -> None:
+        """``name args`` where ``name`` is a SUB of the program (CALL, GOSUB and bare calls)."""
+        if axis_node is not None:
+            raise self.err(ref, "AXIS(n) cannot follow a SUB call")
         if chan is not None:
-            raise self.err(ref, f"unknown command {name}")
+            raise self.err(ref, f"SUB {name} takes no channel")
+        sub = self.subs_decl[name]
+        if len(args) != len(sub.params):
+            raise self.err(ref, f"SUB {name} takes {len(sub.params)} argument(s), got {len(args)}")
+        self.emit(st, "call", sub.key, [self.expr(a) for a in args])
+
+    def array_fill(self, st: Tree, ref: Any, name: str, arr: Any, args: list[Any]) -> None:
+        """Bulk fill ``arr(start, v1, v2, ...)`` like TABLE's: lowered to one element write each."""
+        if len(args) < 2:
+            raise self.err(ref, f"{name}(start, v1, ...) fills the array; {name}(i) alone is not a statement")
+        start = self.expr(args[0])
+        for k, v in enumerate(args[1:]):
+            idx = start if k == 0 else self.fold(f"({start.src} + {float(k)!r})", start,
+                                                 Expr(repr(float(k)), 0, float(k)), ref)
+            self.emit(st, "let_arr", (arr[0], arr[1]), idx, self.expr(v))
+
+    def check_command_form(self, ref: Any, name: str, args: list[Any], axis_node: Any, chan: Any) -> None:
+        """AXIS(n), the channel and the argument count a known command allows."""
+        lo, hi, axis_ok = N.COMMANDS[name]
+        if axis_node is not None and not axis_ok:
+            raise self.err(ref, f"AXIS(n) cannot follow {name}")
+        if chan is not None and name not in N.CHANNEL_COMMANDS:
+            raise self.err(ref, f"{name} takes no channel (#n)")
+        if chan is None and name in N.CHANNEL_COMMANDS:
+            raise self.err(ref, f"{name} needs a channel: {name} #n, ...")
+        if not (lo <= len(args) <= hi):
+            if lo == hi:
+                want = f"{lo} argument{'s' if lo != 1 else ''}"
+            elif hi >= 64:
+                want = f"at least {lo} argument{'s' if lo != 1 else ''}"
+            else:
+                want = f"{lo} to {hi} arguments"
+            raise self.err(ref, f"{name} takes {want}, got {len(args)}")
+        if self.online and name in ("DELAY", "WA", "GET", "RUN"):
+            raise self.err(ref, f"{name} is not allowed online")
+
+    def not_a_command(self, ref: Any, name: str, chan: Any) -> Exception:
+        """The located error for a name that is no command: a value, a variable, or unknown."""
+        if chan is not None:
+            return self.err(ref, f"unknown command {name}")
         if name in N.AXIS_PARAMS or name in N.FUNCTIONS or name in N.STATE_FUNCTIONS or name in N.SYSTEM_PARAMS \
                 or name in N.DEVICE_FUNCTIONS or name in N.SPECIAL_FUNCTIONS:
-            raise self.err(ref, f"{name} is a value, not a command (use ?{name} to print it)")
+            return self.err(ref, f"{name} is a value, not a command (use ?{name} to print it)")
         if self.lookup_var(name) is not None or self.lookup_array(name) is not None:
-            raise self.err(ref, f"{name} is a variable, not a command")
+            return self.err(ref, f"{name} is a variable, not a command")
         files = ", ".join(self.S.files)
-        raise self.err(ref, f"unknown command {name}: neither a command the simulator knows nor a SUB of the "
-                            f"program ({files}); is a file of the project missing?")
+        return self.err(ref, f"unknown command {name}: neither a command the simulator knows nor a SUB of the "
+                             f"program ({files}); is a file of the project missing?")
+
+    def run_stop_command(self, st: Tree, ref: Any, name: str, args: list[Any], chan: Any) -> bool:
+        """``RUN "file"[, task]`` / ``STOP "file"``."""
+        fname = self.file_arg(args[0], name)
+        task = self.expr(args[1]) if len(args) > 1 else None
+        self.emit(st, "run_file" if name == "RUN" else "stop_file", fname, task)
+        return True
+
+    def get_command(self, st: Tree, ref: Any, name: str, args: list[Any], chan: Any) -> bool:
+        """``GET #ch, var`` (or an array element): wait for one byte."""
+        if len(args) != 1:
+            raise self.err(ref, "GET #n, var waits for one byte; the form that reads several is "
+                                "n = GET #ch, array, count")
+        tgt = args[0]
+        ch = self.expr(chan.children[1])
+        if not (isinstance(tgt, Tree) and tgt.data == "ref"):
+            raise self.err(tgt, "GET #n, needs a variable to receive the character")
+        tn, tparens, targs, tax = self.args_of(tgt)
+        if tax is not None or tparens:
+            if tax is None and len(targs) == 1 and self.lookup_array(str(tn).upper()) is not None:
+                a2 = self.lookup_array(str(tn).upper())
+                self.emit(st, "get_ch", ch, ("arr", (a2[0], a2[1]), self.expr(targs[0])))
+                return True
+            raise self.err(tgt, "GET #n, needs a variable or an array element")
+        self.emit(st, "get_ch", ch, ("var", self.var_target(tn)))
+        return True
+
+    def putchar_command(self, st: Tree, ref: Any, name: str, args: list[Any], chan: Any) -> bool:
+        """``PUTCHAR #ch, array(start, count)`` (binary send) or ``PUTCHAR #ch, v1, v2, ...``."""
+        if isinstance(args[0], Tree) and args[0].data == "ref":
+            an, ap, aa, ax_ = self.args_of(args[0])
+            arr = self.lookup_array(str(an).upper())
+            if arr is not None and ap and len(aa) == 2 and ax_ is None:
+                self.emit(st, "putchar_arr", self.expr(chan.children[1]), (arr[0], arr[1]),
+                          self.expr(aa[0]), self.expr(aa[1]))
+                return True
+        es = [self.expr(chan.children[1])] + [self.putchar_item(a) for a in args]
+        self.emit(st, "ctl", name, es, None, None)
+        return True
+
+    def scope_command(self, st: Tree, ref: Any, name: str, args: list[Any], chan: Any) -> bool:
+        """``SCOPE(...)``: channels as arguments (see :meth:`scope_args`)."""
+        self.emit(st, "ctl", name, self.scope_args(args), None, None)
+        return True
+
+
+def _emit_op(C: "_Compiler", st: Tree, name: str, es: list[Any], ax: Any) -> None:
+    if len(es) == 2:
+        C.emit(st, "let_op", es[0], es[1])
+    else:  # controller: OP(first, last, value[, mask]) [manual p.152]
+        C.emit(st, "ctl", "OP", es, None, None)
+
+
+def _emit_datum(C: "_Compiler", st: Tree, name: str, es: list[Any], ax: Any) -> None:
+    if len(es) == 2:
+        C.emit(st, "ctl", "DATUM", es, ax, None)  # drive homing DATUM(21, mode)
+    else:
+        C.emit(st, "datum", es[0], ax)
+
+
+def _emit_continuous(C: "_Compiler", st: Tree, name: str, es: list[Any], ax: Any) -> None:
+    d = 1.0 if name == "FORWARD" else -1.0  # continuous moves: VMOVE(1) / VMOVE(-1)
+    C.emit(st, "vmove", Expr(fmt_const(d), 0, d), ax)
+
+
+#: commands compiled from their AST (before their arguments are expressions); True = done
+_SPECIAL_COMMANDS: dict[str, Callable[..., bool]] = {
+    "RUN": _Compiler.run_stop_command, "STOP": _Compiler.run_stop_command, "GET": _Compiler.get_command,
+    "PUTCHAR": _Compiler.putchar_command, "SCOPE": _Compiler.scope_command,
+}
+
+#: the other known commands (not device or move commands), by name: emit their op
+_PLAIN_COMMANDS: dict[str, Callable[["_Compiler", Tree, str, list[Any], Any], None]] = {
+    "VMOVE": lambda C, st, name, es, ax: C.emit(st, "vmove", es[0], ax),
+    "FORWARD": _emit_continuous, "REVERSE": _emit_continuous,
+    "TABLE": lambda C, st, name, es, ax: C.emit(st, "fill_table", es[0], es[1:]),
+    "BASE": lambda C, st, name, es, ax: C.emit(st, "base", es),
+    "DELAY": lambda C, st, name, es, ax: C.emit(st, "delay", es[0]),
+    "WA": lambda C, st, name, es, ax: C.emit(st, "delay", es[0]),
+    "OP": _emit_op,
+    "RAPIDSTOP": lambda C, st, name, es, ax: C.emit(st, "rapidstop", es[0] if es else None),
+    "CANCEL": lambda C, st, name, es, ax: C.emit(st, "cancel", es[0] if es else None, ax),
+    "DATUM": _emit_datum,
+}
 
 
 def _line_chunks(src: str) -> list[tuple[int, str]]:
