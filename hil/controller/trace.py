@@ -159,6 +159,21 @@ class TrapRecord:
         self.prof = prof
 
 
+def _hold_unwritten(arr: np.ndarray, rowm: np.ndarray, cellm: np.ndarray | None) -> np.ndarray:
+    """Rows (``cellm`` None: whole rows marked in ``rowm``) or cells nothing wrote hold the last
+    written value of their axis (in place for whole rows; a new array per cell)."""
+    if cellm is None:
+        holes = np.diff(np.concatenate(([0], (~rowm).view(np.int8), [0])))
+        for a, b in zip(np.flatnonzero(holes == 1).tolist(), np.flatnonzero(holes == -1).tolist()):
+            arr[a:b] = arr[a - 1]
+        return arr
+    rows, nax = arr.shape
+    idx2 = np.where(cellm, np.arange(0, rows * nax, nax, dtype=np.int64)[:, None], 0)
+    np.maximum.accumulate(idx2, axis=0, out=idx2)
+    idx2 += np.arange(nax, dtype=np.int64)[None, :]
+    return arr.ravel()[idx2]
+
+
 class TraceMixin:
     """Renders the trace of a :class:`hil.controller.SimulatedController` from its segment logs."""
 
@@ -256,18 +271,7 @@ class TraceMixin:
             else:
                 arr[(s + j)[:, None], np.asarray(axes, dtype=np.int64)[None, :]] = vals
             mark(slice(s + 1, s + 1 + Le), axes)
-        if cellm is None:
-            # rows nothing wrote hold the previous row
-            holes = np.diff(np.concatenate(([0], (~rowm).view(np.int8), [0])))
-            for a, b in zip(np.flatnonzero(holes == 1).tolist(), np.flatnonzero(holes == -1).tolist()):
-                arr[a:b] = arr[a - 1]
-            dpos = arr
-        else:
-            # forward fill per cell: every unset cell holds the last set value of its axis
-            idx2 = np.where(cellm, np.arange(0, rows * nax, nax, dtype=np.int64)[:, None], 0)
-            np.maximum.accumulate(idx2, axis=0, out=idx2)
-            idx2 += np.arange(nax, dtype=np.int64)[None, :]
-            dpos = arr.ravel()[idx2]
+        dpos = _hold_unwritten(arr, rowm, cellm)
         ticks = np.arange(rows, dtype=np.int64)
         for b, p, m in reps:  # b is a real tick: after the first repeat its stored row is smaller
             ticks[self._stored_row(b) + 1:] += p * m
