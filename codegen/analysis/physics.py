@@ -34,7 +34,7 @@ import numpy as np
 from codegen.errors import ParameterError
 from codegen.motion.gait import Gait, leg_times
 from codegen.motion.kinematics import linkage_inverse
-from codegen.program.pulses import PulseTable, build_pulse_table, pulses_to_angles
+from codegen.program.pulses import PulseTable, build_pulse_table, interpolate_table, pulses_to_angles
 from codegen.model.robot import Leg, Motor, Robot
 from codegen.analysis.terrain import FLAT, Terrain
 from codegen.motion.trajectory import TrajectoryParams, make
@@ -174,25 +174,6 @@ def joint_names(robot: Robot) -> tuple[str, ...]:
     ``X.hip`` is the thigh hinge (angle ``theta1``), ``X.knee`` the knee hinge (``theta2``).
     """
     return tuple(f"{leg.name}.{j}" for leg in robot.legs for j in ("hip", "knee"))
-
-
-def interpolate_table(table: PulseTable, ticks: np.ndarray) -> np.ndarray:
-    """Pulse positions at servo ``ticks`` (any count, the table repeats every cycle), shape (n, n_axes).
-
-    Linear interpolation between rows, as ``MOVE_PTABS(dt_ticks, row)`` moves: at
-    tick ``k·dt_ticks + j`` the position is ``row_k + (row_{k+1} - row_k)·j/dt_ticks``.
-    Exact at rows (float64 holds the int64 pulse counts exactly).
-    """
-    ticks = np.asarray(ticks, dtype=np.int64)
-    if ticks.size and ticks.min() < 0:
-        raise ParameterError("servo ticks must be >= 0")
-    cycle = int(table.ticks[-1])
-    dt = int(table.dt_ticks)
-    local = np.mod(ticks, cycle)
-    row = local // dt
-    frac = ((local - row * dt) / dt)[:, None]
-    p = np.asarray(table.positions, dtype=np.float64)
-    return p[row] + (p[row + 1] - p[row]) * frac
 
 
 def servo_commands(robot: Robot, table: PulseTable, ticks: np.ndarray) -> np.ndarray:

@@ -220,6 +220,31 @@ def crank_angles(robot: Robot, axes: Iterable[int], pulses: np.ndarray) -> np.nd
     return pulses_to_angles(robot, full)[:, cols]
 
 
+def table_at_offsets(table: PulseTable, offsets: np.ndarray) -> np.ndarray:
+    """Pulse positions at servo ticks ``offsets`` from the table's start, each in 0..cycle_ticks
+    (the closing row at cycle_ticks), shape (n, n_axes).
+
+    Linear interpolation between rows, as ``MOVE_PTABS(dt_ticks, row)`` moves: at tick
+    ``k·dt_ticks + j`` the position is ``row_k + (row_{k+1} - row_k)·j/dt_ticks``.  Exact at rows
+    (float64 holds the int64 pulse counts exactly).
+    """
+    u = np.asarray(offsets, dtype=np.int64)
+    p = np.asarray(table.positions, dtype=np.float64)
+    dt = int(table.dt_ticks)
+    row = np.minimum(u // dt, p.shape[0] - 2)
+    frac = ((u - row * dt) / dt)[:, None]
+    return p[row] + (p[row + 1] - p[row]) * frac
+
+
+def interpolate_table(table: PulseTable, ticks: np.ndarray) -> np.ndarray:
+    """Pulse positions at servo ``ticks`` >= 0 (any count, the table repeats every cycle), shape
+    (n, n_axes): :func:`table_at_offsets` of the tick within its cycle."""
+    ticks = np.asarray(ticks, dtype=np.int64)
+    if ticks.size and ticks.min() < 0:
+        raise ParameterError("servo ticks must be >= 0")
+    return table_at_offsets(table, np.mod(ticks, int(table.ticks[-1])))
+
+
 def rest_pulses(robot: Robot) -> np.ndarray:
     """Pulse position of every axis (by axis number) in the pinned rest pose (crank angle 0), int64."""
     return angles_to_pulses(robot, np.zeros((1, len(robot.motors))))[0]

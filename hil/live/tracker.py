@@ -20,7 +20,7 @@ import numpy as np
 
 from codegen.errors import ParameterError
 from codegen.motion.kinematics import motors_to_foot
-from codegen.program.pulses import PulseTable, pulses_to_angles
+from codegen.program.pulses import PulseTable, crank_angles, table_at_offsets
 from codegen.model.robot import Leg, Robot
 
 from .feed import LiveCheck
@@ -51,7 +51,6 @@ class TableTracker:
         self.table = table
         self.cycles = int(cycles or 0)
         self.labels = labels
-        self._pos = table.positions.astype(np.float64)
         self._pending: list[_Found] = []  # starts that explained the last sample
         self._last_tick: int | None = None
         self._found: _Found | None = None
@@ -63,7 +62,7 @@ class TableTracker:
     def planned(self, ticks: np.ndarray) -> np.ndarray:
         """Planned positions (pulses) at ``ticks``; NaN before the table starts and after its cycles."""
         ticks = np.asarray(ticks, dtype=np.int64)
-        out = np.full((ticks.size, self._pos.shape[1]), np.nan)
+        out = np.full((ticks.size, self.table.positions.shape[1]), np.nan)
         if self._found is None:
             return out
         return self._plan_from(self._found, ticks, out)
@@ -77,16 +76,8 @@ class TableTracker:
             return out
         cyc = self.table.cycle_ticks
         u = np.where(rel[inside] == 0, 0, (rel[inside] - 1) % cyc + 1)  # tick cycle_ticks is the closing row
-        out[inside] = self._at_offsets(u)
+        out[inside] = table_at_offsets(self.table, u)
         return out
-
-    def _at_offsets(self, u: np.ndarray) -> np.ndarray:
-        """The table at ticks ``u`` (0..cycle_ticks) from its start, linear between rows (rows are evenly
-        ``dt_ticks`` apart), one row per offset."""
-        dt = self.table.dt_ticks
-        i = np.minimum(u // dt, self._pos.shape[0] - 2)
-        f = ((u - i * dt) / dt)[:, None]
-        return self._pos[i] * (1 - f) + self._pos[i + 1] * f
 
     # --------------------------------------------------------------------------- check
     def observe(self, ticks: np.ndarray, pos: np.ndarray) -> LiveCheck:
@@ -137,7 +128,7 @@ class TableTracker:
         cyc = self.table.cycle_ticks
         rel = tick - starts
         u = np.where(rel == 0, 0, (rel - 1) % cyc + 1)
-        ok = np.abs(self._at_offsets(u) - p[None, :]) <= TRACK_TOL_PULSES
+        ok = np.abs(table_at_offsets(self.table, u) - p[None, :]) <= TRACK_TOL_PULSES
         if self.cycles:  # past the played cycles a start explains nothing
             ok &= (rel <= self.cycles * cyc)[:, None]
         return ok.sum(axis=1)
@@ -201,31 +192,21 @@ class FootDecoder:
         self.legs: list[tuple[Leg, int, int]] = [
             (leg, col_of[leg.hip.axis], col_of[leg.knee.axis]) for leg in robot.legs
             if leg.hip.axis in col_of and leg.knee.axis in col_of]
-        self._motor_col = [col_of.get(m.axis) for m in robot.motors]
 
     def feet(self, pos: np.ndarray) -> dict[str, np.ndarray]:
         """``{leg: (n, 2) foot x, y}``; NaN where a position does not decode to a foot."""
         pos = np.atleast_2d(np.asarray(pos, dtype=np.float64))
-        full = np.zeros((pos.shape[0], len(self._motor_col)))
-        for i, c in enumerate(self._motor_col):
-            if c is not None:
-                full[:, i] = pos[:, c]
-        ang = pulses_to_angles(self.robot, full)
-        mi = {m.axis: i for i, m in enumerate(self.robot.motors)}
         out: dict[str, np.ndarray] = {}
-        for leg, _, _ in self.legs:
+        for leg, hip, knee in self.legs:
             try:
-                x, y = motors_to_foot(self.robot, leg, ang[:, mi[leg.hip.axis]], ang[:, mi[leg.knee.axis]])
+                ang = crank_angles(self.robot, (leg.hip.axis, leg.knee.axis), pos[:, [hip, knee]])
+                x, y = motors_to_foot(self.robot, leg, ang[:, 0], ang[:, 1])
                 out[leg.name] = np.column_stack([x, y])
             except (ParameterError, ValueError):
                 out[leg.name] = np.full((pos.shape[0], 2), np.nan)
         return out
 
 
-def planned_feet(decoder: FootDecoder, table: PulseTable, samples_per_row: int = 4) -> dict[str, np.ndarray]:
-    """Each leg's planned foot path over one cycle (the table interpolated ``samples_per_row`` per row)."""
-    tt = table.ticks.astype(np.float64)
-    u = np.linspace(0.0, tt[-1], (table.rows - 1) * samples_per_row + 1)
-    pos = np.column_stack([np.interp(u, tt, table.positions[:, c].astype(np.float64))
-                           for c in range(table.positions.shape[1])])
-    return decoder.feet(pos)
+def planned_feet(decoder: FootDecoder, table: PulseTable) -> dict[str, np.ndarray]:
+    """Each leg's planned foot path over one cycle, at every servo tick of the table."""
+    return decoder.feet(table_at_offsets(table, np.arange(table.cycle_ticks + 1)))
