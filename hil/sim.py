@@ -42,8 +42,8 @@ from codegen.program.banner import match_banner
 from codegen.checks import MAX_SIM_SECONDS, show_value
 from codegen.errors import ParameterError
 from codegen.program.pulses import PulseTable
-from codegen.model.robot import Robot, default_robot
-from codegen.model.robotfile import robot_from_manifest
+from codegen.model.robot import Robot
+from codegen.model.robotfile import robot_for, robot_from_manifest
 from hil.validate import Check, Plan, Report, Tolerances, plan_from_manifest, validate
 
 #: Seconds of simulated time ``hil sim`` runs by default.
@@ -345,9 +345,7 @@ def _read_run(program: Path, pulses_path: str | Path | None, manifest_path: str 
     mpath = bundle.manifest_path if bundle is not None else None
     ppath = bundle.pulses_path if bundle is not None else None
     robot_known = robot is not None
-    if robot is None and manifest and "robot" in manifest:
-        robot = robot_from_manifest(manifest["robot"])
-    robot = robot or default_robot()
+    robot = robot_for(robot, manifest)
     table = relabel_table(bundle.table, robot, ppath) if bundle is not None and bundle.table is not None else None
     meta = manifest.get("inputs", {}) if manifest else {}
     template = meta.get("template") if isinstance(meta, dict) else None

@@ -7,7 +7,7 @@ from dataclasses import fields
 from typing import Any
 
 from codegen.errors import ParameterError, RobotFileError
-from codegen.model.robot import JOINTS, Robot, robot_from_dict
+from codegen.model.robot import JOINTS, Robot, default_robot, robot_from_dict
 from codegen.templating import fmt_number, render
 
 #: One-line explanations written beside each setting (units included).
@@ -169,6 +169,16 @@ def describe(robot: Robot) -> str:
 def describe_json(robot: Robot) -> str:
     """The robot as JSON (every setting, plus h1 and the assumed list)."""
     return json.dumps(robot.to_dict(), indent=2, sort_keys=True) + "\n"
+
+
+def robot_for(robot: Robot | None, manifest: dict[str, Any] | None) -> Robot:
+    """``robot`` if given, else the robot ``manifest`` recorded, else the built-in robot
+    (:class:`ParameterError` for a broken record)."""
+    if robot is not None:
+        return robot
+    if manifest and "robot" in manifest:
+        return robot_from_manifest(manifest["robot"])
+    return default_robot()
 
 
 def robot_from_manifest(data: dict[str, Any]) -> Robot:

@@ -242,14 +242,11 @@ def _table_and_manifest(path: Path, pulses: str | Path | None) -> tuple[Any, dic
 
 def _robot_for(robot: Any, manifest: dict[str, Any] | None) -> Any:
     """``robot``, else the manifest's robot, else the built-in one."""
-    if robot is not None:
-        return robot
     from codegen.errors import ParameterError
-    from codegen.model.robot import default_robot
-    from codegen.model.robotfile import robot_from_manifest
+    from codegen.model.robotfile import robot_for
 
     try:
-        return robot_from_manifest(manifest["robot"]) if manifest and "robot" in manifest else default_robot()
+        return robot_for(robot, manifest)
     except ParameterError as exc:
         raise LinkError(str(exc)) from None
 

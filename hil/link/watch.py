@@ -490,16 +490,14 @@ def watch(source: DposSource, text: str, robot: Any, *, table: Any = None, manif
 # ----------------------------------------------------------------------------- hil serial
 def _robot_and_seconds(exp: Any, robot: Any, seconds: float | None) -> tuple[Any, float]:
     from codegen.errors import ParameterError
-    from codegen.model.robot import default_robot
-    from codegen.model.robotfile import robot_from_manifest
+    from codegen.model.robotfile import robot_for
     from hil.sim import DEFAULT_SECONDS, MARGIN_SECONDS
 
     manifest = exp.manifest
-    if robot is None:
-        try:
-            robot = robot_from_manifest(manifest["robot"]) if "robot" in manifest else default_robot()
-        except ParameterError as exc:
-            raise LinkError(str(exc)) from None
+    try:
+        robot = robot_for(robot, manifest)
+    except ParameterError as exc:
+        raise LinkError(str(exc)) from None
     if seconds is None:
         seconds = DEFAULT_SECONDS
         inputs = manifest.get("inputs") if isinstance(manifest.get("inputs"), dict) else {}

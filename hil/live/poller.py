@@ -95,14 +95,11 @@ class LinkSamples:
 
 def link_view(session: LiveSession, program: Any, pulses: Any, robot: Any, source: str) -> LinkSamples:
     """The live view of ``hil serial PROGRAM``: the program's table (if any) gives the axes and feet."""
+    from codegen.model.robotfile import robot_for
     from codegen.program.bundle import load_bundle
-    from codegen.model.robot import default_robot
-    from codegen.model.robotfile import robot_from_manifest
 
     bundle = load_bundle(program, pulses_path=pulses, check_program_hash=False)
-    if robot is None:
-        manifest = bundle.manifest or {}
-        robot = robot_from_manifest(manifest["robot"]) if "robot" in manifest else default_robot()
+    robot = robot_for(robot, bundle.manifest)
     table = bundle.table
     n = max((m.axis for m in robot.motors), default=0) + 1
     return LinkSamples(session, robot, table, n, source)
